@@ -1,0 +1,160 @@
+"""Typed configuration: one frozen dataclass per concern, loaded from TOML overrides.
+
+TOML files in ``configs/`` hold only the values that differ from these defaults. Every run saves
+its fully resolved configuration (``to_dict``) beside its results, so it can be reproduced.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import types
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+T = TypeVar("T")
+
+KMH = 1.0 / 3.6  # m/s per km/h
+
+
+@dataclasses.dataclass(frozen=True)
+class LhdCfg:
+    """The machine: geometry, masses and the paper's Table 1 limits.
+
+    Defaults are a 14-t payload class loader (``assets/lhd/README.md`` lists the sources).
+    """
+
+    front_axle_to_joint: float = 1.8
+    """L_f: articulation joint to front axle [m]."""
+    rear_axle_to_joint: float = 2.0
+    """L_r: articulation joint to rear axle [m]."""
+    wheel_radius: float = 0.875
+    """Loaded tyre radius [m] (26.5R25 tyres)."""
+    track: float = 1.95
+    """Wheel centre to wheel centre across an axle [m]."""
+    payload: float = 0.0
+    """Mass carried in the bucket [kg] (0 = empty)."""
+    max_speed: float = 6.0 * KMH
+    """Top speed forward and in reverse [m/s] (Table 1: 6 km/h)."""
+    acceleration: float = 1.0
+    """Largest speed increase [m/s^2] (Table 1)."""
+    deceleration: float = 1.5
+    """Largest speed decrease when braking [m/s^2] (Table 1)."""
+    articulation_rate: float = 20.0
+    """Largest articulation rate [deg/s] (Table 1)."""
+    articulation_max: float = 38.0
+    """Articulation limit either side [deg] (Table 1)."""
+    cylinder_rate: float = 0.1
+    """Largest lift and tilt cylinder extension rate [m/s]."""
+
+    @property
+    def wheelbase(self) -> float:
+        """L_f + L_r [m]."""
+        return self.front_axle_to_joint + self.rear_axle_to_joint
+
+    def turning_radius(self, articulation_rad: float) -> float:
+        """Closed-form steady front-axle path radius R_f = (L_f cos g + L_r) / sin g [m]."""
+        g = articulation_rad
+        return (self.front_axle_to_joint * math.cos(g) + self.rear_axle_to_joint) / math.sin(g)
+
+
+@dataclasses.dataclass(frozen=True)
+class RadarCfg:
+    """The paper's box traces (its Fig. 8) as horizontal fans of rangefinder rays.
+
+    The front box lies ahead of the bucket; the side boxes reach out from the front frame's
+    centre line, so D_l and D_r are distances from the machine's centre line to the wall.
+    """
+
+    front_range: float = 5.0
+    """Depth of the front detection box ahead of the front radar [m]."""
+    front_half_width: float = 1.5
+    """Half width of the front detection box [m] (the machine is 1.3 m half wide)."""
+    front_rays: int = 9
+    front_half_angle: float = 55.0
+    """Angle of the outermost front ray from straight ahead [deg]."""
+    side_range: float = 4.0
+    """Depth of each side detection box from the centre line [m]."""
+    side_rays: int = 9
+    side_half_angle: float = 35.0
+    """Angle of the outermost side ray from the lateral direction [deg]."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SimCfg:
+    """Physics settings shared by every scene."""
+
+    timestep: float = 0.005
+    """Physics step [s]."""
+    radar_sensors: bool = False
+    """Compile the radar as MuJoCo rangefinder sensors evaluated every physics step (True) or
+    cast the same rays only at the control rate (False, faster, identical readings)."""
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """A plain, TOML/JSON-serialisable dict of a (nested) config dataclass."""
+    return dataclasses.asdict(cfg)
+
+
+def _coerce(tp: Any, value: Any, where: str) -> Any:
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ValueError(f"{where}: expected a table, got {value!r}")
+        return from_dict(tp, value, where)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value is None:
+            return None
+        return _coerce(args[0], value, where)
+    if origin in (tuple, list):
+        (inner, *_) = typing.get_args(tp) or (Any,)
+        seq = [_coerce(inner, v, where) for v in value]
+        return tuple(seq) if origin is tuple else seq
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: expected a string, got {value!r}")
+        return value
+    return value
+
+
+def from_dict(cls: type[T], data: dict[str, Any], where: str = "config") -> T:
+    """Build ``cls`` from a dict of overrides, rejecting unknown keys and wrong types."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)} (known: {sorted(fields)})")
+    kwargs = {k: _coerce(hints[k], v, f"{where}.{k}") for k, v in data.items()}
+    return cls(**kwargs)
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML file, naming the file in any error."""
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{path}: not valid TOML ({e})") from None

@@ -1,0 +1,178 @@
+"""Scene composition: the LHD plus any tunnel, as one MjModel built with MjSpec.
+
+The LHD spec is the parent (its options and defaults hold); the tunnel MJCF is attached under the
+name prefix :data:`TUNNEL_NAMESPACE`, and the machine's free joint is placed at the given pose.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg
+from lhd_mujoco.model import constants as C
+from lhd_mujoco.model.lhd import lhd_spec
+from lhd_mujoco.model.sensors import configure_radar
+from lhd_mujoco.tunnel.procedural import ProceduralTunnel
+
+#: Name prefix of every tunnel element inside a composed scene.
+TUNNEL_NAMESPACE = "tunnel/"
+
+TunnelSource = str | Path | mujoco.MjSpec | ProceduralTunnel | None
+
+
+@dataclasses.dataclass(frozen=True)
+class Pose:
+    """Where the machine stands: its articulation joint at (x, y) [m] on a floor at height z
+    [m], heading ``yaw`` [rad] (counter-clockwise from +x), frames straight."""
+
+    x: float
+    y: float
+    yaw: float = 0.0
+    z: float = 0.0
+
+
+def tunnel_spec(tunnel: TunnelSource) -> mujoco.MjSpec:
+    """The tunnel as an MjSpec: a flat floor if ``None``, else the given tunnel."""
+    if tunnel is None:
+        spec = mujoco.MjSpec()
+        floor = spec.worldbody.add_geom(
+            name=f"{C.TUNNEL_FLOOR_PREFIX}0",
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[0.0, 0.0, 0.05],
+            rgba=[0.35, 0.32, 0.3, 1.0],
+        )
+        floor.contype, floor.conaffinity = C.TUNNEL_CONTYPE, C.TUNNEL_CONAFFINITY
+        floor.friction = [0.9, 0.005, 0.0001]
+        return spec
+    if isinstance(tunnel, ProceduralTunnel):
+        return tunnel.spec()
+    if isinstance(tunnel, mujoco.MjSpec):
+        return tunnel
+    path = Path(tunnel)
+    if path.is_dir():
+        path = path / "tunnel.xml"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no tunnel MJCF here")
+    return mujoco.MjSpec.from_file(str(path))
+
+
+def scene_spec(
+    tunnel: TunnelSource = None,
+    pose: Pose | None = None,
+    lhd: LhdCfg | None = None,
+    radar: RadarCfg | None = None,
+    sim: SimCfg | None = None,
+) -> mujoco.MjSpec:
+    """The composed scene as an MjSpec (call ``.compile()`` for the model)."""
+    lhd, radar, sim = lhd or LhdCfg(), radar or RadarCfg(), sim or SimCfg()
+    pose = pose or Pose(0.0, 0.0)
+    spec = lhd_spec(lhd)
+    spec.modelname = "lhd_scene"
+    spec.option.timestep = sim.timestep
+    configure_radar(spec, radar, sensors=sim.radar_sensors)
+    _add_world_dressing(spec)
+    frame = spec.worldbody.add_frame()
+    spec.attach(tunnel_spec(tunnel), frame=frame, prefix=TUNNEL_NAMESPACE)
+    root = spec.body(C.REAR_FRAME)
+    root.pos = [pose.x, pose.y, pose.z + lhd.wheel_radius]
+    root.quat = [math.cos(pose.yaw / 2), 0.0, 0.0, math.sin(pose.yaw / 2)]
+    return spec
+
+
+def build_scene(
+    tunnel: TunnelSource = None,
+    pose: Pose | None = None,
+    lhd: LhdCfg | None = None,
+    radar: RadarCfg | None = None,
+    sim: SimCfg | None = None,
+) -> mujoco.MjModel:
+    """Compile the LHD standing at ``pose`` in ``tunnel`` (a flat floor when ``None``)."""
+    return scene_spec(tunnel, pose, lhd, radar, sim).compile()
+
+
+def _add_world_dressing(spec: mujoco.MjSpec) -> None:
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.6, 0.6, 0.6]
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 720
+    spec.worldbody.add_light(
+        name="lamp",
+        pos=[0.0, 0.0, 8.0],
+        dir=[0.0, 0.0, -1.0],
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+    )
+
+
+def tunnel_geom_name(model: mujoco.MjModel, geom_id: int) -> str:
+    """A tunnel geom's own name (without the scene's tunnel prefix)."""
+    name = model.geom(geom_id).name
+    return name[len(TUNNEL_NAMESPACE) :] if name.startswith(TUNNEL_NAMESPACE) else name
+
+
+@dataclasses.dataclass(frozen=True)
+class Contact:
+    """A contact between the vehicle and the tunnel."""
+
+    lhd_geom: str
+    tunnel_geom: str
+    pos: tuple[float, float, float]
+    depth: float  # penetration [m] (positive = overlapping)
+
+
+class ContactClassifier:
+    """Sorts a scene's contacts into driving (tyre on floor) and crashes (everything else
+    between the vehicle and the tunnel)."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        lhd_bodies = {model.body(name).id for name in C.LHD_BODIES}
+        self.is_lhd = np.array([model.geom_bodyid[g] in lhd_bodies for g in range(model.ngeom)])
+        tyres = {model.geom(name).id for name in C.TYRE_GEOMS}
+        self.is_tyre = np.array([g in tyres for g in range(model.ngeom)])
+        self.is_floor = np.array(
+            [
+                (not self.is_lhd[g])
+                and tunnel_geom_name(model, g).startswith(C.TUNNEL_FLOOR_PREFIX)
+                for g in range(model.ngeom)
+            ]
+        )
+
+    def crash_mask(self, data: mujoco.MjData) -> np.ndarray:
+        """Boolean per active contact: True where it is a vehicle-tunnel crash."""
+        if data.ncon == 0:
+            return np.zeros(0, dtype=bool)
+        g = data.contact.geom[: data.ncon]
+        a_lhd, b_lhd = self.is_lhd[g[:, 0]], self.is_lhd[g[:, 1]]
+        mixed = a_lhd ^ b_lhd
+        lhd_geom = np.where(a_lhd, g[:, 0], g[:, 1])
+        other = np.where(a_lhd, g[:, 1], g[:, 0])
+        driving = self.is_tyre[lhd_geom] & self.is_floor[other]
+        return mixed & ~driving
+
+    def crashed(self, data: mujoco.MjData) -> bool:
+        """Whether any vehicle-tunnel contact other than a tyre on the floor exists now."""
+        return bool(self.crash_mask(data).any())
+
+
+def vehicle_tunnel_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[Contact]:
+    """The crash contacts now: vehicle-tunnel contacts other than tyres on the floor."""
+    mask = ContactClassifier(model).crash_mask(data)
+    out = []
+    for i in np.flatnonzero(mask):
+        con = data.contact[i]
+        g1, g2 = int(con.geom[0]), int(con.geom[1])
+        classifier_lhd = model.geom_bodyid[g1] != 0
+        lhd_g, tun_g = (g1, g2) if classifier_lhd else (g2, g1)
+        out.append(
+            Contact(
+                lhd_geom=model.geom(lhd_g).name,
+                tunnel_geom=tunnel_geom_name(model, tun_g),
+                pos=tuple(float(v) for v in con.pos),
+                depth=float(-con.dist),
+            )
+        )
+    return out

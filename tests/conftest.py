@@ -1,0 +1,28 @@
+"""Shared fixtures: compiled scenes and fresh state for the physics tests."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import pytest  # noqa: E402
+
+from lhd_mujoco.model.lhd import reset_actuator_state  # noqa: E402
+from lhd_mujoco.model.scene import Pose, build_scene  # noqa: E402
+
+
+def fresh(model: mujoco.MjModel) -> mujoco.MjData:
+    """A new MjData at the model's initial pose, at rest, bucket carried, settled 0.5 s."""
+    data = mujoco.MjData(model)
+    reset_actuator_state(model, data)
+    mujoco.mj_forward(model, data)
+    mujoco.mj_step(model, data, nstep=round(0.5 / model.opt.timestep))
+    return data
+
+
+@pytest.fixture(scope="session")
+def flat_model() -> mujoco.MjModel:
+    """The default LHD on an infinite flat floor at the origin, heading +x."""
+    return build_scene(None, Pose(0.0, 0.0, 0.0))
