@@ -6,11 +6,11 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import mujoco  # noqa: E402
-import pytest  # noqa: E402
+import mujoco
+import pytest
 
-from lhd_mujoco.model.lhd import reset_actuator_state  # noqa: E402
-from lhd_mujoco.model.scene import Pose, build_scene  # noqa: E402
+from lhd_mujoco.model.lhd import reset_actuator_state
+from lhd_mujoco.model.scene import Pose, build_scene
 
 
 def fresh(model: mujoco.MjModel) -> mujoco.MjData:

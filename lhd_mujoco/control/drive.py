@@ -25,7 +25,6 @@ import numpy as np
 from lhd_mujoco.config import LhdCfg
 from lhd_mujoco.model.lhd import BUCKET_POSES, LhdHandles
 
-
 #: Time for a lift or tilt cylinder to reach full rate from rest [s].
 CYLINDER_RISE_TIME = 0.3
 
