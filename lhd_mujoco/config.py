@@ -83,7 +83,7 @@ class RadarCfg:
     side_range: float = 4.0
     """Depth of each side detection box from the centre line [m]."""
     side_rays: int = 9
-    side_half_angle: float = 35.0
+    side_half_angle: float = 20.0
     """Angle of the outermost side ray from the lateral direction [deg]."""
 
 

@@ -24,6 +24,6 @@
 
   <keyframe>
     <!-- home: at rest on the floor, articulation straight, bucket in the carry pose -->
-    <key name="home" qpos="0 0 0.875 1 0 0 0 0 0 0 0 0 0 0 0 0" act="0 0 1.418820 1.520691"/>
+    <key name="home" qpos="0 0 0.875 1 0 0 0 0 0 0 0 0 0 0 0 0" act="0 0 1.41882 1.61698"/>
   </keyframe>
 </mujoco>

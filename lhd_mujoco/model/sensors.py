@@ -106,6 +106,7 @@ def configure_radar(spec: mujoco.MjSpec, cfg: RadarCfg, sensors: bool) -> None:
                 objtype=mujoco.mjtObj.mjOBJ_CAMERA,
                 objname=name,
                 cutoff=fan_geometry(name, cfg).cutoff,
+                intprm=[1 << int(mujoco.mjtRayDataField.mjRAYDATA_DIST), 0, 0],
             )
 
 

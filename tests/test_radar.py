@@ -1,0 +1,116 @@
+"""The radar fans: closed-form distances to planar walls, box semantics, and the equivalence of
+the per-physics-step rangefinder sensors with the control-rate ray cast."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from lhd_mujoco.config import RadarCfg, SimCfg
+from lhd_mujoco.control.drive import Drive, DriveCommand
+from lhd_mujoco.model import constants as C
+from lhd_mujoco.model.scene import Pose, build_scene
+from lhd_mujoco.model.sensors import Radar, fan_tangents
+from lhd_mujoco.tunnel.procedural import straight_drift, t_junction
+from tests.conftest import fresh
+
+WITH_SENSORS = SimCfg(radar_sensors=True)
+
+
+def test_side_rays_hit_a_planar_wall_at_the_closed_form_distance() -> None:
+    tunnel = straight_drift(width=5.0)
+    m = build_scene(tunnel, Pose(20.0, 0.4, 0.0))
+    d = fresh(m)
+    radar = Radar(m, RadarCfg())
+    reading = radar.cast(m, d)
+    y = d.camera(C.RADAR_LEFT).xpos[1]
+    t = fan_tangents(RadarCfg().side_rays, RadarCfg().side_half_angle)
+    assert reading.dist[C.RADAR_LEFT] == pytest.approx((2.5 - y) * np.sqrt(1 + t**2), abs=1e-4)
+    assert reading.dist[C.RADAR_RIGHT] == pytest.approx((2.5 + y) * np.sqrt(1 + t**2), abs=1e-4)
+    assert reading.d_left == pytest.approx(2.5 - y, abs=1e-4)
+    assert reading.d_right == pytest.approx(2.5 + y, abs=1e-4)
+    assert reading.left_detected and reading.right_detected and not reading.front_detected
+    assert reading.straight_pattern
+
+
+def test_front_box_detects_the_end_wall_only_within_range() -> None:
+    cfg = RadarCfg()
+    tunnel = straight_drift(length=40.0)
+    seen = {}
+    for x in (25.0, 31.0):
+        m = build_scene(tunnel, Pose(x, 0.0, 0.0))
+        d = fresh(m)
+        reading = Radar(m, cfg).cast(m, d)
+        seen[x] = (reading, d.camera(C.RADAR_FRONT).xpos[0])
+    far, x_far = seen[25.0]
+    near, x_near = seen[31.0]
+    assert 40.0 - x_far > cfg.front_range and not far.front_detected
+    assert far.d_front == pytest.approx(cfg.front_range)
+    assert 40.0 - x_near < cfg.front_range and near.front_detected
+    assert near.d_front == pytest.approx(40.0 - x_near, abs=1e-6)
+    assert not near.straight_pattern
+
+
+def test_side_box_sees_an_opening_as_nothing() -> None:
+    tunnel = t_junction(stem=40.0, arm=25.0, width=5.0)
+    jx, jy = tunnel.junction
+    cfg = RadarCfg(side_half_angle=25.0)  # a fan that fits inside the 5 m wide crossing drift
+    m = build_scene(tunnel, Pose(jx - 0.9, jy, 0.0), radar=cfg)
+    d = fresh(m)
+    reading = Radar(m, cfg).cast(m, d)
+    assert not reading.left_detected and not reading.right_detected
+    assert reading.d_left == pytest.approx(cfg.side_range)
+    assert not reading.straight_pattern
+
+
+def test_radar_never_sees_the_machine_itself_in_any_held_pose() -> None:
+    """At every articulation and in each bucket pose the rays clear the machine. (While the
+    bucket swings between carry and dump at low lift it can pass in front of the front radar,
+    as it would in front of a real bumper sensor; the control-rate cast never sees it.)"""
+    m = build_scene(None, Pose(0.0, 0.0, 0.0), sim=WITH_SENSORS)
+    d = fresh(m)
+    radar = Radar(m, RadarCfg())
+    drive = Drive(m)
+    seen = []
+    for gamma, pose in [(38, "raise"), (-38, "dump"), (0, "carry"), (38, "dump"), (-38, "raise")]:
+        drive.run(m, d, DriveCommand(articulation=math.radians(gamma), bucket=pose), 15.0)
+        mujoco.mj_forward(m, d)  # sensors are now of the current state
+        r = radar.read_sensors(d)
+        seen += [(gamma, pose, n) for n in C.RADARS if np.isfinite(r.dist[n]).any()]
+    assert seen == []
+
+
+def test_sensors_and_control_rate_cast_agree() -> None:
+    tunnel = t_junction()
+    rng = np.random.default_rng(3)
+    compared = 0
+    for x, y in [(9.0, 0.3), (30.0, -0.5), (38.0, 0.0), (42.0, -8.0)]:
+        yaw = 0.0 if x < 40 else -math.pi / 2
+        m = build_scene(tunnel, Pose(x, y, yaw + rng.uniform(-0.2, 0.2)), sim=WITH_SENSORS)
+        d = fresh(m)
+        Drive(m).run(m, d, DriveCommand(articulation=rng.uniform(-0.5, 0.5)), 1.0)
+        mujoco.mj_forward(m, d)
+        radar = Radar(m, RadarCfg())
+        a, b = radar.read_sensors(d), radar.cast(m, d)
+        np.testing.assert_allclose(a.all_rays(), b.all_rays(), atol=1e-9, equal_nan=True)
+        assert (a.front_detected, a.left_detected, a.right_detected) == (
+            b.front_detected, b.left_detected, b.right_detected,
+        )
+        compared += int(np.isfinite(b.all_rays()).sum())
+    assert compared > 30  # the comparison covered real hits, not only misses
+
+
+def test_radar_config_sets_the_fans() -> None:
+    cfg = RadarCfg(front_rays=5, side_rays=13, side_range=6.0, front_range=8.0)
+    m = build_scene(straight_drift(), Pose(20.0, 0.0, 0.0), radar=cfg, sim=WITH_SENSORS)
+    assert tuple(m.cam_resolution[m.camera(C.RADAR_LEFT).id]) == (13, 1)
+    assert m.sensor(C.RADAR_FRONT).dim[0] == 5
+    radar = Radar(m, cfg)
+    assert radar.n_rays == 5 + 13 + 13
+    d = fresh(m)
+    assert radar.cast(m, d).d_front == pytest.approx(8.0)
+    with pytest.raises(ValueError, match="does not match"):
+        Radar(m, RadarCfg())
