@@ -97,7 +97,9 @@ def test_sensors_and_control_rate_cast_agree() -> None:
         a, b = radar.read_sensors(d), radar.cast(m, d)
         np.testing.assert_allclose(a.all_rays(), b.all_rays(), atol=1e-9, equal_nan=True)
         assert (a.front_detected, a.left_detected, a.right_detected) == (
-            b.front_detected, b.left_detected, b.right_detected,
+            b.front_detected,
+            b.left_detected,
+            b.right_detected,
         )
         compared += int(np.isfinite(b.all_rays()).sum())
     assert compared > 30  # the comparison covered real hits, not only misses

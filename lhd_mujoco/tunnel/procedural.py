@@ -12,6 +12,7 @@ import math
 from xml.sax.saxutils import quoteattr
 
 import mujoco
+import numpy as np
 
 from lhd_mujoco.model import constants as C
 
@@ -167,4 +168,25 @@ def t_junction(
         floor,
         start=(7.0, 0.0, 0.0),
         junction=(stem + hw, 0.0),
+    )
+
+
+def route_xy(tunnel: ProceduralTunnel, turn_radius: float = 6.0, step: float = 0.25) -> np.ndarray:
+    """A drivable centre-line route (N, 2) [m]: down the drift, and for a T-junction a right
+    turn of ``turn_radius`` into the crossing drift, ending 5 m before its end wall (the bucket
+    reaches 3.4 m ahead of the front axle)."""
+    x0 = tunnel.start[0] + 1.8
+    if tunnel.junction is None:
+        end = tunnel.floor.center[0] * 2 - 5.0
+        xs = np.arange(x0, end, step)
+        return np.c_[xs, np.zeros_like(xs)]
+    jx, jy = tunnel.junction
+    arm = tunnel.floor.half[1] - 1.0
+    straight = np.arange(x0, jx - turn_radius, step)
+    angles = np.linspace(math.pi / 2, 0.0, max(8, int(turn_radius * math.pi / 2 / step)))
+    cx, cy = jx - turn_radius, jy - turn_radius
+    arc = np.c_[cx + turn_radius * np.cos(angles), cy + turn_radius * np.sin(angles)]
+    down = np.arange(cy - step, -arm + 5.0, -step)
+    return np.vstack(
+        [np.c_[straight, np.zeros_like(straight)], arc, np.c_[np.full_like(down, jx), down]]
     )
