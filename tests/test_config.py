@@ -17,7 +17,7 @@ def test_overrides_and_round_trip(tmp_path) -> None:
 
 
 def test_unknown_keys_and_wrong_types_are_errors(tmp_path) -> None:
-    with pytest.raises(ValueError, match="unknown key.*front_rangee"):
+    with pytest.raises(ValueError, match=r"unknown key.*front_rangee"):
         from_dict(RadarCfg, {"front_rangee": 3.0})
     with pytest.raises(ValueError, match="front_rays: expected an integer"):
         from_dict(RadarCfg, {"front_rays": 2.5})
@@ -25,9 +25,9 @@ def test_unknown_keys_and_wrong_types_are_errors(tmp_path) -> None:
         from_dict(LhdCfg, {"payload": "heavy"})
     bad = tmp_path / "bad.toml"
     bad.write_text("payload = = 3")
-    with pytest.raises(ValueError, match="bad.toml: not valid TOML"):
+    with pytest.raises(ValueError, match=r"bad\.toml: not valid TOML"):
         load_toml(bad)
-    with pytest.raises(ValueError, match="missing.toml: no such file"):
+    with pytest.raises(ValueError, match=r"missing\.toml: no such file"):
         load_toml(tmp_path / "missing.toml")
 
 
@@ -36,4 +36,4 @@ def test_turning_radius_closed_form() -> None:
 
     cfg = LhdCfg()
     # R_f = (L_f cos g + L_r) / sin g at 38 deg: (1.8 * 0.788 + 2.0) / 0.616
-    assert cfg.turning_radius(math.radians(38.0)) == pytest.approx(5.551, abs=1e-3)
+    assert cfg.turning_radius(math.radians(38.0)) == pytest.approx(5.5524, abs=1e-3)
