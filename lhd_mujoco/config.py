@@ -158,3 +158,119 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path}: no such file") from None
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"{path}: not valid TOML ({e})") from None
+
+
+@dataclasses.dataclass(frozen=True)
+class PointRef:
+    """A named point of a scenario: exactly one of ``xy``, ``node``, ``near`` or ``along``.
+
+    ``xy`` are world coordinates [m]; ``node`` a route-graph node id; ``near`` snaps to the route
+    node nearest to a point [m]; ``along = [a, b]`` with ``s`` is the point ``s`` metres along the
+    route from node a to node b (negative ``s`` counts back from b). ``yaw`` [deg] fixes a
+    heading; by default a start faces along its route.
+    """
+
+    xy: tuple[float, float] | None = None
+    node: int | None = None
+    near: tuple[float, float] | None = None
+    along: tuple[int, int] | None = None
+    s: float = 0.0
+    yaw: float | None = None
+
+    def __post_init__(self) -> None:
+        given = [f for f in ("xy", "node", "near", "along") if getattr(self, f) is not None]
+        if len(given) != 1:
+            raise ValueError(f"a point needs exactly one of xy, node, near, along; got {given}")
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioCfg:
+    """A training scene: tunnel, start, goal, optional mid point and step limit."""
+
+    tunnel: str = "synthetic:intersection"
+    """``synthetic:<name>`` (built from the bundled synthetic scan), ``procedural:<name>``, or a
+    path to an imported tunnel folder (``meshes/<id>``)."""
+    start: PointRef = PointRef(xy=(0.0, 0.0))
+    goal: PointRef = PointRef(xy=(20.0, 0.0))
+    mid: PointRef | None = None
+    max_steps: int = 60
+    """Decisions before the episode is truncated."""
+    description: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardCfg:
+    """The paper's rewards (Eq. 7-10) as named terms. Defaults are Eq. 9; ``configs/rewards``
+    holds each equation's constants as a named config."""
+
+    equation: str = "eq9"
+    """eq7 (DQN straight), eq8 (DQN turning), eq9 (TCB-DQN), eq10 (TCB-DQN with a mid point)."""
+    step: float = -1.0
+    """Reward every decision (R = -1; Eq. 8: -20)."""
+    goal: float = 20.0
+    """When the goal distance is below ``goal_radius`` (Eq. 7, 9: +20; Eq. 8: +200; Eq. 10: +50)."""
+    goal_radius: float = 4.0
+    """epsilon [m] (Eq. 7, 8: 3; Eq. 9: 4; Eq. 10: epsilon2 = 4)."""
+    crash: float = -10.0
+    """On any vehicle-tunnel contact other than tyres on the floor (Eq. 8: -80)."""
+    wall_distance: float = 1.7
+    """delta [m]: side distance below which a side is too close (Eq. 7, 8)."""
+    wall: float = 0.0
+    """Eq. 7: -1 when D_l < delta or D_r < delta."""
+    clearance: float = 0.0
+    """Eq. 8: +15 when D_l > delta and D_r > delta."""
+    start_progress: float = 0.0
+    """Eq. 8: x (s3' - s3), the change of the distance from the start [1/m]."""
+    goal_progress: float = 0.0
+    """Eq. 8: x (s4 - s4'), the change of the distance to the goal [1/m]."""
+    mid: float = 0.0
+    """Eq. 10: +20 when the mid-point distance is below ``mid_radius`` and straight."""
+    mid_radius: float = 5.0
+    """epsilon1 [m] (Eq. 10)."""
+    mid_once: bool = True
+    """Pay the mid-point reward once per episode (the paper's 'stage reward point')."""
+    straight_required: bool = False
+    """Eq. 10: the goal and mid rewards need the articulation counted as 0."""
+    straight_tolerance: float = 3.0
+    """Articulation counted as 0 within +- this [deg] (Eq. 10: 3)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class WallFollowerCfg:
+    """The paper's Algorithm 1 (reactive wall following)."""
+
+    safe_distance: float = 1.8
+    """A side is unsafe when its distance from the centre line is below this [m]."""
+    straighten_above: float = 5.0
+    """With both sides safe, the articulation is brought back to 0 beyond +- this [deg]."""
+    steer_step: float = 5.0
+    """Articulation change away from an unsafe side per decision [deg]."""
+    max_steer: float = 10.0
+    """Largest articulation the follower steers to [deg] (keeps the bang-bang from winding up)."""
+    speed: float = 6.0 * KMH
+    """Forward speed command [m/s]."""
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvCfg:
+    """The gymnasium environment ``lhd_mujoco/LhdTunnel-v0``."""
+
+    scenario: ScenarioCfg = ScenarioCfg()
+    reward: RewardCfg = RewardCfg()
+    action_set: str = "tcb"
+    """dqn (forward, backward, left, right; states v, gamma, s3, s4), tcb (decrease, increase;
+    states v, gamma, D_l, D_r, [D_m,] D_f) or rich (dqn actions + hold; every radar ray,
+    heading to the next route node)."""
+    control_dt: float = 1.0
+    """Decision period [s]: each action is held this long (the paper: 1 s)."""
+    crash_check_dt: float = 0.1
+    """Contacts are checked this often within a decision [s]."""
+    terminate_on_crash: bool = True
+    start_noise: float = 0.0
+    """Uniform lateral / longitudinal noise on the start position at reset, +- [m]."""
+    start_yaw_noise: float = 0.0
+    """Uniform noise on the start heading at reset, +- [deg]."""
+    follower: WallFollowerCfg = WallFollowerCfg()
+    lhd: LhdCfg = LhdCfg()
+    radar: RadarCfg = RadarCfg()
+    sim: SimCfg = SimCfg()

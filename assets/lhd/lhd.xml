@@ -118,8 +118,8 @@
         <site name="tilt_base" pos="0.646 0 1.198"/>
         <!-- radar origins: a horizontal fan of rangefinder rays each (lhd_mujoco.model.sensors) -->
         <camera name="radar_front" class="radar" pos="5.35 0 0.325" xyaxes="0 -1 0 0 0 1"/>
-        <camera name="radar_left" class="radar" pos="0.3 0 1.725" xyaxes="1 0 0 0 0 1"/>
-        <camera name="radar_right" class="radar" pos="0.3 0 1.725" xyaxes="-1 0 0 0 0 1"/>
+        <camera name="radar_left" class="radar" pos="3.0 0 1.725" xyaxes="1 0 0 0 0 1"/>
+        <camera name="radar_right" class="radar" pos="3.0 0 1.725" xyaxes="-1 0 0 0 0 1"/>
 
         <body name="front_left_wheel" pos="1.8 0.975 0">
           <inertial pos="0 0 0" mass="1100" diaginertia="252 421 252"/>
