@@ -73,8 +73,9 @@ class RadarCfg:
     centre line, so D_l and D_r are distances from the machine's centre line to the wall.
     """
 
-    front_range: float = 5.0
-    """Depth of the front detection box ahead of the front radar [m]."""
+    front_range: float = 8.0
+    """Depth of the front detection box ahead of the front radar [m]: at 6 km/h and 1 s decisions
+    the loader needs about 12 m from the hand-over to turn into a side drift."""
     front_half_width: float = 1.5
     """Half width of the front detection box [m] (the machine is 1.3 m half wide)."""
     front_rays: int = 9
@@ -243,8 +244,9 @@ class WallFollowerCfg:
     """A side is unsafe when its distance from the centre line is below this [m]."""
     straighten_above: float = 5.0
     """With both sides safe, the articulation is brought back to 0 beyond +- this [deg]."""
-    steer_step: float = 5.0
-    """Articulation change away from an unsafe side per decision [deg]."""
+    steer_step: float = 8.0
+    """Articulation change away from an unsafe side per decision [deg]; more than
+    ``straighten_above``, or the articulation can rest on the deadband's edge and keep turning."""
     max_steer: float = 10.0
     """Largest articulation the follower steers to [deg] (keeps the bang-bang from winding up)."""
     speed: float = 6.0 * KMH

@@ -126,15 +126,18 @@ def t_junction(
     arm: float = 25.0,
     width: float = 5.0,
     height: float = 4.5,
-    chamfer: float = 2.5,
+    chamfer: float = 3.5,
+    cross_width: float = 6.5,
 ) -> ProceduralTunnel:
     """A stem drift along +x from x = 0 that ends in a crossing drift running along y.
 
-    The crossing drift spans y in [-arm, arm] at x in [stem, stem + width]; the inner corners are
-    cut at 45 degrees by ``chamfer`` [m] so the loader can make the turn, as in real mines.
+    The crossing drift spans y in [-arm, arm] at x in [stem, stem + cross_width]; the inner
+    corners are cut at 45 degrees by ``chamfer`` [m]. A 10.8 m loader turning at full lock sweeps
+    its bucket corner round a 7.7 m radius, so the crossing drift is wider than the stem, as mine
+    intersections are.
     """
     hw, t = width / 2, WALL_THICKNESS / 2
-    x_far = stem + width
+    x_far = stem + cross_width
     walls: list[Box] = [
         _wall_x(0.0, stem - chamfer, hw, height),
         _wall_x(0.0, stem - chamfer, -hw, height),
@@ -167,7 +170,7 @@ def t_junction(
         tuple(walls),
         floor,
         start=(7.0, 0.0, 0.0),
-        junction=(stem + hw, 0.0),
+        junction=(stem + cross_width / 2, 0.0),
     )
 
 

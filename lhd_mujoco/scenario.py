@@ -1,0 +1,150 @@
+"""Scenarios: a tunnel with a start, a goal, an optional mid point and a step limit.
+
+``configs/scenarios/<name>.toml`` holds each bundled scenario (the paper's three scenes). The
+tunnel is ``synthetic:<name>`` (the bundled synthetic scan, imported through the same pipeline
+as a real scan and cached in ``meshes/<name>/``), ``procedural:<name>`` (box tunnels for tests),
+or the path of an imported tunnel folder. Points name a route-graph node, the node nearest to a
+point, a distance along a route between two nodes, or plain coordinates (see ``PointRef``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+
+from lhd_mujoco import paths
+from lhd_mujoco.config import LhdCfg, PointRef, ScenarioCfg, from_dict, load_toml
+from lhd_mujoco.control.pursuit import PolylinePath
+from lhd_mujoco.model.scene import Pose, TunnelSource
+from lhd_mujoco.tunnel import procedural
+
+
+def scenario_config(name_or_path: str) -> ScenarioCfg:
+    """A bundled scenario by name (``configs/scenarios/<name>.toml``) or a TOML file path."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = paths.CONFIGS_DIR / "scenarios" / f"{name_or_path}.toml"
+    if not path.is_file():
+        known = sorted(p.stem for p in (paths.CONFIGS_DIR / "scenarios").glob("*.toml"))
+        raise ValueError(f"{path}: no such scenario (bundled: {', '.join(known)})")
+    return from_dict(ScenarioCfg, load_toml(path), where=str(path))
+
+
+@dataclasses.dataclass
+class Scenario:
+    """A scenario resolved against its tunnel: world coordinates of everything."""
+
+    cfg: ScenarioCfg
+    tunnel: TunnelSource
+    start: np.ndarray  # (3,) front-axle start point on the floor [m]
+    start_yaw: float  # [rad]
+    goal: np.ndarray  # (3,) [m]
+    mid: np.ndarray | None  # (3,) [m]
+    route: PolylinePath | None  # centre line start -> (mid ->) goal, if the tunnel has one
+    route_nodes: np.ndarray  # (K, 2) route-graph nodes along the route (junctions, ends) [m]
+    junctions: np.ndarray  # (J, 2) intersections of the tunnel [m]
+
+    def start_pose(self, lhd: LhdCfg) -> Pose:
+        """The machine's pose with its front axle on the start point."""
+        x = self.start[0] - lhd.front_axle_to_joint * math.cos(self.start_yaw)
+        y = self.start[1] - lhd.front_axle_to_joint * math.sin(self.start_yaw)
+        return Pose(float(x), float(y), float(self.start_yaw), float(self.start[2]))
+
+
+# --- tunnels without a route graph: the procedural box tunnels ------------------------------
+def _procedural(name: str) -> procedural.ProceduralTunnel:
+    makers = {"straight": procedural.straight_drift, "t_junction": procedural.t_junction}
+    if name not in makers:
+        raise ValueError(f"procedural:{name}: unknown procedural tunnel (known: {sorted(makers)})")
+    return makers[name]()
+
+
+def _xy_point(ref: PointRef, what: str) -> np.ndarray:
+    if ref.xy is None:
+        raise ValueError(f"{what}: this tunnel has no route graph; give the point as xy = [x, y]")
+    return np.array([ref.xy[0], ref.xy[1], 0.0])
+
+
+def _resolve_procedural(cfg: ScenarioCfg, name: str) -> Scenario:
+    tunnel = _procedural(name)
+    start = _xy_point(cfg.start, "start")
+    goal = _xy_point(cfg.goal, "goal")
+    mid = _xy_point(cfg.mid, "mid") if cfg.mid is not None else None
+    line = procedural.route_xy(tunnel)
+    route = PolylinePath(line[int(np.argmin(np.linalg.norm(line - start[:2], axis=1))) :])
+    yaw = math.radians(cfg.start.yaw) if cfg.start.yaw is not None else _heading(route, 0.0)
+    junctions = np.array([tunnel.junction]) if tunnel.junction else np.zeros((0, 2))
+    nodes = np.vstack([junctions, route.points[-1:]]) if len(junctions) else route.points[-1:]
+    return Scenario(cfg, tunnel, start, yaw, goal, mid, route, nodes, junctions)
+
+
+def _heading(route: PolylinePath, s: float) -> float:
+    a, b = route.point_at(s), route.point_at(s + 1.0)
+    return math.atan2(b[1] - a[1], b[0] - a[0])
+
+
+# --- imported tunnels with a route graph -----------------------------------------------------
+def _resolve_graph_point(graph, ref: PointRef, what: str) -> np.ndarray:
+    if ref.xy is not None:
+        return np.array([ref.xy[0], ref.xy[1], graph.floor_z(ref.xy)])
+    if ref.near is not None:
+        return np.asarray(graph.node_xyz(graph.nearest_node(ref.near)), dtype=float)
+    if ref.node is not None:
+        return np.asarray(graph.node_xyz(ref.node), dtype=float)
+    a, b = ref.along
+    route = graph.path(a, b)
+    s = ref.s if ref.s >= 0 else route.length + ref.s
+    if not 0.0 <= s <= route.length:
+        raise ValueError(f"{what}: s = {ref.s} is outside the {route.length:.1f} m route {a}->{b}")
+    xyz, _ = route.point_at(s)
+    return np.asarray(xyz, dtype=float)
+
+
+def _resolve_imported(cfg: ScenarioCfg, folder: Path) -> Scenario:
+    from lhd_mujoco.tunnel.topology import RouteGraph
+
+    graph = RouteGraph.load(folder / "route.json")
+    start = _resolve_graph_point(graph, cfg.start, "start")
+    goal = _resolve_graph_point(graph, cfg.goal, "goal")
+    mid = _resolve_graph_point(graph, cfg.mid, "mid") if cfg.mid is not None else None
+    via = [start, mid, goal] if mid is not None else [start, goal]
+    pieces, node_xy = [], []
+    for a, b in itertools.pairwise(via):
+        leg = graph.route_between(a[:2], b[:2])
+        pieces.append(np.asarray(leg.polyline, dtype=float)[:, :2])
+        node_xy += [graph.node_xyz(n)[:2] for n in leg.nodes]
+    route = PolylinePath(np.vstack(pieces))
+    yaw = math.radians(cfg.start.yaw) if cfg.start.yaw is not None else _heading(route, 0.0)
+    junctions = np.array([graph.node_xyz(n)[:2] for n in graph.junctions()]).reshape(-1, 2)
+    return Scenario(
+        cfg,
+        folder / "tunnel.xml",
+        start,
+        yaw,
+        goal,
+        mid,
+        route,
+        np.array(node_xy).reshape(-1, 2),
+        junctions,
+    )
+
+
+def resolve_scenario(cfg: ScenarioCfg) -> Scenario:
+    """Build (or reuse) the scenario's tunnel and resolve its points to world coordinates."""
+    kind, _, name = cfg.tunnel.partition(":")
+    if kind == "procedural" and name:
+        return _resolve_procedural(cfg, name)
+    if kind == "synthetic" and name:
+        from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
+
+        return _resolve_imported(cfg, Path(ensure_synthetic_tunnel(name).out_dir))
+    folder = Path(cfg.tunnel)
+    if not folder.is_absolute():
+        folder = paths.REPO_DIR / folder
+    if not (folder / "tunnel.xml").is_file():
+        raise ValueError(f"{cfg.tunnel}: not an imported tunnel folder (no tunnel.xml)")
+    return _resolve_imported(cfg, folder)

@@ -1,0 +1,203 @@
+"""The gymnasium environment: spaces, conformance, rewards as named terms, termination,
+determinism, the wall-follower and the TCB hand-over (on the procedural box tunnels)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import lhd_mujoco
+from lhd_mujoco.config import PointRef
+from lhd_mujoco.env import LhdTunnelEnv
+from lhd_mujoco.rewards import TERMS, reward_config
+from lhd_mujoco.scenario import scenario_config
+from lhd_mujoco.tcb import TcbEnv, TcbWrapper
+
+T_JUNCTION = scenario_config("procedural_t_junction")
+STRAIGHT = scenario_config("procedural_straight")
+
+
+def make(scenario=T_JUNCTION, **kw) -> LhdTunnelEnv:
+    return LhdTunnelEnv(scenario=scenario, **kw)
+
+
+def test_gym_make_and_spaces() -> None:
+    env = gym.make(lhd_mujoco.ENV_ID, scenario=STRAIGHT, action_set="dqn")
+    assert env.action_space == gym.spaces.Discrete(4)
+    assert env.observation_space.shape == (4,)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert obs[2] == pytest.approx(0.0, abs=0.05)  # distance from the start
+    assert obs[3] == pytest.approx(41.0, abs=0.1)  # distance to the goal: 50 - 9
+    env.close()
+    tcb = make(action_set="tcb")
+    assert tcb.action_space == gym.spaces.Discrete(2)
+    assert tcb.observation_names() == [
+        "speed",
+        "articulation",
+        "d_left",
+        "d_right",
+        "distance_to_goal",
+    ]
+    mid = make(
+        action_set="tcb", scenario=dataclasses.replace(T_JUNCTION, mid=PointRef(xy=(30.0, 0.0)))
+    )
+    assert "distance_to_mid" in mid.observation_names() and mid.observation_space.shape == (6,)
+    rich = make(action_set="rich")
+    assert rich.action_space == gym.spaces.Discrete(5)
+    assert rich.observation_space.shape == (len(rich.observation_names()),)
+    assert rich.observation_space.shape[0] == 8 + rich.radar.n_rays
+
+
+def test_gymnasium_check_env_passes_with_warnings_as_errors() -> None:
+    tcb = TcbEnv(scenario=T_JUNCTION)
+    for env in (make(action_set="dqn"), make(action_set="tcb"), tcb, make(action_set="rich")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            check_env(env, skip_render_check=True)
+
+
+def test_stable_baselines3_check_env_passes() -> None:
+    sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_env_checker.check_env(make(action_set="dqn"), warn=True)
+        sb3_env_checker.check_env(TcbEnv(scenario=T_JUNCTION), warn=True)
+
+
+def _episode(env, seed: int, policy) -> tuple[np.ndarray, list[float]]:
+    obs, _ = env.reset(seed=seed)
+    trace, rewards = [obs], []
+    for t in range(40):
+        obs, r, term, trunc, _ = env.step(policy(t))
+        trace.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(trace), rewards
+
+
+def test_same_seed_same_episode_and_seeds_matter() -> None:
+    env = make(action_set="dqn", start_noise=0.4, start_yaw_noise=3.0)
+    policy = lambda t: [0, 0, 2, 0, 3, 0, 1][t % 7]  # noqa: E731
+    a, ra = _episode(env, 11, policy)
+    b, rb = _episode(make(action_set="dqn", start_noise=0.4, start_yaw_noise=3.0), 11, policy)
+    c, _ = _episode(env, 12, policy)
+    assert a.tobytes() == b.tobytes() and ra == rb
+    assert not np.array_equal(a[0], c[0])
+
+
+@pytest.mark.parametrize("equation", ["eq7", "eq8", "eq9", "eq10"])
+def test_reward_is_the_sum_of_named_terms(equation: str) -> None:
+    env = make(action_set="dqn", reward=reward_config(equation))
+    env.reset(seed=0)
+    seen_nonzero = set()
+    for t in range(30):
+        _, r, term, trunc, info = env.step([0, 0, 3, 0, 2][t % 5])
+        terms = {k: info[f"reward_{k}"] for k in TERMS}
+        assert r == pytest.approx(sum(terms.values()))
+        assert env.history[-1].terms == terms
+        seen_nonzero |= {k for k, v in terms.items() if v}
+        if term or trunc:
+            break
+    assert "step" in seen_nonzero
+
+
+def test_eq8_progress_terms_follow_the_distances() -> None:
+    env = make(action_set="dqn", reward=reward_config("eq8"))
+    obs, _ = env.reset(seed=0)
+    for _ in range(4):
+        new, r, *_, info = env.step(0)  # forward
+        assert info["reward_step"] == -20.0
+        assert info["reward_start_progress"] == pytest.approx(20 * (new[2] - obs[2]), abs=1e-3)
+        assert info["reward_goal_progress"] == pytest.approx(5 * (obs[3] - new[3]), abs=1e-3)
+        assert info["reward_clearance"] == 15.0  # centred in a 5 m drift: 2.5 m > 1.7 m
+        obs = new
+    assert obs[2] > 2.0  # it drove away from the start
+
+
+def test_goal_terminates_with_the_goal_reward() -> None:
+    env = make(action_set="dqn", scenario=STRAIGHT, reward=reward_config("eq7"))
+    env.reset(seed=0)
+    for _ in range(60):
+        obs, r, term, trunc, info = env.step(0)
+        if term or trunc:
+            break
+    assert term and info["goal_reached"] and not info["crashed"]
+    assert info["reward_goal"] == 20.0
+    assert obs[3] < 3.0
+
+
+def test_crash_terminates_or_not_as_configured() -> None:
+    for terminate in (True, False):
+        env = make(action_set="dqn", terminate_on_crash=terminate, reward=reward_config("eq7"))
+        env.reset(seed=0)
+        crashed_at = None
+        for t in range(25):  # full lock left, then forward into the wall
+            _, r, term, trunc, info = env.step(2 if t < 2 else 0)
+            if info["crashed"] and crashed_at is None:
+                crashed_at = t
+                assert info["reward_crash"] == -10.0
+                assert term == terminate
+                if terminate:
+                    break
+        assert crashed_at is not None
+
+
+def test_truncated_at_the_step_limit() -> None:
+    scenario = dataclasses.replace(STRAIGHT, max_steps=5)
+    env = make(action_set="dqn", scenario=scenario)
+    env.reset(seed=0)
+    outcomes = [env.step(2 + t % 2)[2:4] for t in range(5)]  # steer at rest: never the goal
+    assert outcomes[:4] == [(False, False)] * 4
+    assert outcomes[4] == (False, True)
+
+
+def test_instability_ends_the_episode_and_is_reported() -> None:
+    env = make(action_set="dqn")
+    env.reset(seed=0)
+    env.data.qacc_warmstart[:] = 0
+    env.data.qvel[0] = np.nan
+    _, _, term, _, info = env.step(0)
+    assert info["unstable"] and term
+
+
+def test_wall_follower_drives_the_whole_straight_drift_without_touching_a_wall() -> None:
+    for seed in range(3):
+        env = make(action_set="tcb", scenario=STRAIGHT, start_noise=0.5, start_yaw_noise=4.0)
+        env.reset(seed=seed)
+        for _ in range(60):
+            _, _, term, trunc, info = env.step_command(env.follower_command(), driver="follower")
+            assert not info["crashed"]
+            if term or trunc:
+                break
+        assert info["goal_reached"]
+        assert max(abs(math.degrees(h.articulation)) for h in env.history) <= 10.5
+
+
+def test_tcb_hands_over_at_the_junction_and_sums_rewards() -> None:
+    env = TcbWrapper(make(action_set="tcb"))
+    obs, info = env.reset(seed=0)
+    lhd = env.unwrapped
+    assert info["follower_steps"] > 10  # the follower drove the stem
+    assert not lhd.reading.straight_pattern  # ...and handed over at the junction
+    assert lhd.front_axle()[0] > 30.0
+    n_before = len(lhd.history)
+    obs, reward, term, trunc, info = env.step(0)
+    new = lhd.history[n_before:]
+    assert info["tcb_steps"] == len(new) == len(info["drivers"])
+    assert info["drivers"][0] == "agent" and set(info["drivers"][1:]) <= {"follower"}
+    assert reward == pytest.approx(sum(s.reward for s in new))
+    assert [s.driver for s in new] == info["drivers"]
+
+
+def test_tcb_env_is_registered() -> None:
+    env = gym.make(lhd_mujoco.TCB_ENV_ID, scenario=T_JUNCTION)
+    obs, info = env.reset(seed=0)
+    assert env.action_space == gym.spaces.Discrete(2) and "tcb_steps" in info
