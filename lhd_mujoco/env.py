@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -132,6 +133,8 @@ class LhdTunnelEnv(gym.Env):
         self._chunk = max(1, round(cfg.crash_check_dt / self.model.opt.timestep))
         self._renderer: mujoco.Renderer | None = None
         self.reading: RadarReading | None = None
+        #: Called after every physics chunk (``crash_check_dt``) of a step, e.g. by a viewer.
+        self.on_chunk: Callable[[], None] | None = None
         self.steps = 0
         self.history: list[StepRecord] = []
 
@@ -282,6 +285,8 @@ class LhdTunnelEnv(gym.Env):
                 n = min(left, self._chunk)
                 mujoco.mj_step(m, d, nstep=n)
                 left -= n
+                if self.on_chunk is not None:
+                    self.on_chunk()
                 unstable = _warning_count(d) > warnings_before or not h.state_is_finite(d)
                 crashed = crashed or self.contacts.crashed(d)
                 if unstable or (crashed and cfg.terminate_on_crash):
