@@ -4,9 +4,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from lhd_mujoco import paths
+
+
+def _fail(command: str, message: str) -> int:
+    print(f"lhd {command}: error: {message}", file=sys.stderr)
+    return 2
 
 
 def _sim(args: argparse.Namespace) -> int:
@@ -27,22 +33,112 @@ def _sim(args: argparse.Namespace) -> int:
     out = Path(args.out) / f"sim_{tunnel.name}.png"
     save_path_png(report, route, wall_footprints(model, data), out)
     print(f"  path picture: {out}")
-    ok = (
-        report.crash_steps == 0
-        and report.warnings == 0
-        and report.progress > 0.95 * report.route_length
+    ok = report.crash_steps == 0 and report.warnings == 0
+    return 0 if ok and report.progress > 0.95 * report.route_length else 1
+
+
+def _train(args: argparse.Namespace) -> int:
+    from lhd_mujoco.experiment import load_experiment
+    from lhd_mujoco.train import RunExistsError, train
+
+    try:
+        if args.resume:
+            from lhd_mujoco.train import Run
+
+            root = Path(args.resume)
+            cfg = Run(root).experiment()
+        else:
+            if not args.config:
+                return _fail("train", "give --config FILE (or --resume RUN)")
+            cfg = load_experiment(args.config, args.overrides)
+            root = Path(args.out) if args.out else paths.RUNS_DIR / cfg.name
+        print(
+            f"lhd train: {cfg.name} ({cfg.algorithm}, {cfg.episodes} episodes, seed {cfg.seed})"
+            f" -> {root}"
+        )
+        t0 = time.perf_counter()
+        run = train(cfg, root, resume=bool(args.resume), force=args.force, record=args.rerun)
+    except (ValueError, FileNotFoundError, RunExistsError) as e:
+        return _fail("train", str(e))
+    except KeyboardInterrupt:
+        print("lhd train: interrupted; resume with --resume", file=sys.stderr)
+        return 130
+    rows = run.rows()
+    tail = rows[-20:]
+    ok = sum(int(r["success"]) for r in tail)
+    print(
+        f"lhd train: done in {time.perf_counter() - t0:.0f} s; last {len(tail)} episodes: "
+        f"{ok} reached the goal; curve {run.curve}, policy {run.policy} / {run.onnx}"
     )
-    return 0 if ok else 1
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from lhd_mujoco.evaluate import evaluate
+
+    try:
+        report = evaluate(Path(args.run), episodes=args.episodes, record=not args.no_record)
+    except (ValueError, FileNotFoundError) as e:
+        return _fail("eval", str(e))
+    print("\n".join(report.lines()))
+    print()
+    print(report.table())
+    print(f"\nwritten: {Path(args.run) / 'eval'}")
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    if args.mujoco:
+        from lhd_mujoco.playback import replay_in_viewer
+
+        if args.episode is None:
+            return _fail("replay", "--mujoco needs RUN and EPISODE")
+        try:
+            replay_in_viewer(Path(args.target), int(args.episode), eval_episodes=args.eval)
+        except (ValueError, KeyError, FileNotFoundError) as e:
+            return _fail("replay", str(e))
+        return 0
+    from lhd_mujoco.playback import open_in_rerun
+
+    try:
+        return open_in_rerun(Path(args.target))
+    except (ValueError, FileNotFoundError) as e:
+        return _fail("replay", str(e))
+
+
+def _drive(args: argparse.Namespace) -> int:
+    from lhd_mujoco.env import LhdTunnelEnv
+    from lhd_mujoco.manual import drive
+    from lhd_mujoco.rewards import reward_config
+
+    try:
+        env = LhdTunnelEnv(
+            scenario=args.scenario, action_set=args.action_set, reward=reward_config(args.reward)
+        )
+    except ValueError as e:
+        return _fail("drive", str(e))
+    saved = drive(env, Path(args.out), seed=args.seed)
+    print(f"lhd drive: {len(saved)} episode(s) saved in {Path(args.out) / 'episodes'}")
+    return 0
 
 
 def _demo(args: argparse.Namespace) -> int:
-    args.tunnel, args.speed = "t_junction", 1.6
-    return _sim(args)
+    from lhd_mujoco.demo import run_demo
+
+    return run_demo(Path(args.out), experiment=args.experiment, episodes=args.episodes)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lhd", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    demo = sub.add_parser(
+        "demo", help="the main job: build the intersection, train TCB-DQN, evaluate, record"
+    )
+    demo.add_argument("--out", default=str(paths.RUNS_DIR / "demo"), help="output folder")
+    demo.add_argument("--experiment", default="tcb_dqn_intersection")
+    demo.add_argument("--episodes", type=int, default=None, help="override the episode count")
+    demo.set_defaults(func=_demo)
 
     sim = sub.add_parser("sim", help="drive the LHD headless along a route and print measurements")
     sim.add_argument("--tunnel", choices=["t_junction", "straight"], default="t_junction")
@@ -50,13 +146,49 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", default=str(paths.RUNS_DIR / "sim"), help="folder for the PNG")
     sim.set_defaults(func=_sim)
 
-    demo = sub.add_parser("demo", help="the main job on the bundled default scene")
-    demo.add_argument("--out", default=str(paths.RUNS_DIR / "demo"), help="output folder")
-    demo.set_defaults(func=_demo)
+    tr = sub.add_parser("train", help="train DQN or TCB-DQN headless")
+    tr.add_argument("--config", help="experiment TOML (configs/experiments/*.toml) or its name")
+    tr.add_argument(
+        "overrides",
+        nargs="*",
+        metavar="KEY=VALUE",
+        help="config overrides, e.g. episodes=50 dqn.hidden=20 env.reward=eq10",
+    )
+    tr.add_argument("--out", help="run folder (default runs/<name>)")
+    tr.add_argument("--resume", metavar="RUN", help="continue the run in this folder")
+    tr.add_argument("--force", action="store_true", help="replace an existing run folder")
+    tr.add_argument(
+        "--rerun",
+        default=None,
+        choices=["file", "none", "spawn", "connect"],
+        help="where the recording goes (default: the config's record)",
+    )
+    tr.set_defaults(func=_train)
+
+    ev = sub.add_parser("eval", help="run a trained policy greedily and report")
+    ev.add_argument("run", help="run folder (runs/<name>)")
+    ev.add_argument("--episodes", type=int, default=10)
+    ev.add_argument("--no-record", action="store_true", help="no eval.rrd recording")
+    ev.set_defaults(func=_eval)
+
+    rp = sub.add_parser("replay", help="open a recording in rerun, or re-simulate an episode")
+    rp.add_argument("target", help="a .rrd file, or with --mujoco a run folder")
+    rp.add_argument("episode", nargs="?", help="with --mujoco: the episode number")
+    rp.add_argument("--mujoco", action="store_true", help="re-simulate in the MuJoCo viewer")
+    rp.add_argument("--eval", action="store_true", help="with --mujoco: an evaluation episode")
+    rp.set_defaults(func=_replay)
+
+    dr = sub.add_parser("drive", help="drive the LHD with the keyboard in the MuJoCo viewer")
+    dr.add_argument("--scenario", default="intersection")
+    dr.add_argument("--action-set", default="dqn", choices=["dqn", "tcb", "rich"])
+    dr.add_argument("--reward", default="eq8")
+    dr.add_argument("--seed", type=int, default=0)
+    dr.add_argument("--out", default=str(paths.RUNS_DIR / "manual"))
+    dr.set_defaults(func=_drive)
 
     try:
         from lhd_mujoco.tunnel.cli import add_commands
-    except ImportError:  # pragma: no cover - the tunnel tool is optional at import time
+    except ImportError:  # the tunnel tool lands separately
         pass
     else:
         add_commands(sub)

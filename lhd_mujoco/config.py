@@ -276,3 +276,57 @@ class EnvCfg:
     lhd: LhdCfg = LhdCfg()
     radar: RadarCfg = RadarCfg()
     sim: SimCfg = SimCfg()
+
+
+@dataclasses.dataclass(frozen=True)
+class DQNCfg:
+    """DQN hyper-parameters; defaults are the paper's Table 3 (group 3)."""
+
+    hidden: int = 15
+    """Neurons in the one hidden layer."""
+    batch_size: int = 32
+    learning_rate: float = 0.01
+    gamma: float = 0.9
+    """Reward discount per environment step (TCB transitions discount by gamma ** steps)."""
+    memory: int = 100
+    """Replay memory capacity [transitions]."""
+    target_update: int = 100
+    """Learning steps between copies of the online network into the target network."""
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.05
+    epsilon_decay: int = 1500
+    """Agent decisions over which epsilon falls linearly from start to end."""
+    learn_start: int = 32
+    """Transitions stored before learning starts."""
+    learn_every: int = 1
+    """Agent decisions between learning steps."""
+    loss: str = "mse"
+    """mse (the paper's PyTorch DQN) or huber."""
+    grad_clip: float = 10.0
+    """Largest gradient norm (0 = no clipping)."""
+    scale_inputs: bool = True
+    """Divide each state by its typical magnitude (speed by top speed, distances by 10 m...)
+    inside the network, so raw SI states go in; the scale is part of the saved policy."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentCfg:
+    """A training run: the algorithm, its environment and hyper-parameters."""
+
+    name: str = "tcb_dqn_intersection"
+    algorithm: str = "tcb_dqn"
+    """dqn (the agent makes every decision) or tcb_dqn (the wall-follower drives the straight
+    drift, the agent decides where the radar pattern breaks)."""
+    episodes: int = 200
+    seed: int = 0
+    env: EnvCfg = EnvCfg()
+    dqn: DQNCfg = DQNCfg()
+    checkpoint_every: int = 50
+    """Episodes between checkpoints (0 = only at the end)."""
+    eval_episodes: int = 10
+    record: str = "file"
+    """Rerun recording of training: file (runs/<name>/training.rrd), none, spawn or connect."""
+    record_every: int = 1
+    """Record every n-th training episode."""
+    rerun_url: str = ""
+    """Address for record = connect (e.g. rerun+http://127.0.0.1:9876/proxy)."""

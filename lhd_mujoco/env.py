@@ -135,6 +135,8 @@ class LhdTunnelEnv(gym.Env):
         self.reading: RadarReading | None = None
         #: Called after every physics chunk (``crash_check_dt``) of a step, e.g. by a viewer.
         self.on_chunk: Callable[[], None] | None = None
+        #: Called with the environment after every step (agent and wall-follower steps alike).
+        self.on_step: Callable[[LhdTunnelEnv], None] | None = None
         self.steps = 0
         self.history: list[StepRecord] = []
 
@@ -164,6 +166,22 @@ class LhdTunnelEnv(gym.Env):
         for radar, fan in self.radar.fans.items():
             names += [f"{radar}_{i}" for i in range(len(fan.tangents))]
         return names
+
+    def observation_scale(self) -> np.ndarray:
+        """A typical magnitude of each observation (for input scaling in agents): top speed,
+        the articulation limit, radar ranges, 20 m for route distances, pi for headings."""
+        radar = self.cfg.radar
+        typical = {
+            "speed": self.cfg.lhd.max_speed,
+            "articulation": math.radians(self.cfg.lhd.articulation_max),
+            "d_left": radar.side_range,
+            "d_right": radar.side_range,
+            "d_front": radar.front_range,
+            "heading_to_next_node": math.pi,
+        }
+        names = self.observation_names()
+        scale = [typical.get(n, 1.0 if n.startswith("radar_") else 20.0) for n in names]
+        return np.array(scale, dtype=np.float32)
 
     def _obs_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = [], []
@@ -336,6 +354,8 @@ class LhdTunnelEnv(gym.Env):
         )
         info = self._info(terms, crashed, unstable)
         info["driver"] = driver
+        if self.on_step is not None:
+            self.on_step(self)
         return self._observation(), reward, terminated, truncated, info
 
     def _info(

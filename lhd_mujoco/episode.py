@@ -83,9 +83,16 @@ class EpisodeLog:
             raise ValueError(f"{path}: not an episode log ({e})") from None
         if data.get("format") != FORMAT:
             raise ValueError(f"{path}: not an episode log (format {data.get('format')!r})")
-        steps = [StepRecord(**s) for s in data["steps"]]
-        for s in steps:
-            s.front_axle, s.rear_axle = tuple(s.front_axle), tuple(s.rear_axle)
+        return cls.from_json(data)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> EpisodeLog:
+        steps = [
+            StepRecord(
+                **{**s, "front_axle": tuple(s["front_axle"]), "rear_axle": tuple(s["rear_axle"])}
+            )
+            for s in data["steps"]
+        ]
         return cls(
             data["env_config"],
             int(data["seed"]),

@@ -95,7 +95,8 @@ class TcbEnv(gym.Env):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__()
-        kwargs.setdefault("action_set", "tcb")
+        if kwargs.get("config") is None:
+            kwargs.setdefault("action_set", "tcb")  # the paper's TCB actions unless configured
         self.lhd = LhdTunnelEnv(**kwargs)
         self.action_space = self.lhd.action_space
         self.observation_space = self.lhd.observation_space

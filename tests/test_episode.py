@@ -53,7 +53,7 @@ def test_bad_logs_are_clear_errors(tmp_path) -> None:
         EpisodeLog.load(tmp_path / "missing.json")
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
-    with pytest.raises(ValueError, match="bad.json: not an episode log"):
+    with pytest.raises(ValueError, match=r"bad\.json: not an episode log"):
         EpisodeLog.load(bad)
     bad.write_text(json.dumps({"format": "something else"}))
     with pytest.raises(ValueError, match="format"):

@@ -1,0 +1,166 @@
+"""DQN (Mnih et al.) as the paper used it: a one-hidden-layer Q-network, a replay memory, a
+target network and epsilon-greedy exploration. One readable file, CleanRL style.
+
+For TCB-DQN the transitions are semi-Markov: each stores the number of environment steps ``k``
+it spanned, and the TD target discounts the bootstrap by ``gamma ** k``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+from torch import nn
+
+from lhd_mujoco.config import DQNCfg
+
+
+class QNetwork(nn.Module):
+    """state -> Q-value of each action: input scaling, one hidden ReLU layer, linear output."""
+
+    def __init__(self, n_inputs: int, n_actions: int, hidden: int, scale: np.ndarray | None = None):
+        super().__init__()
+        scale = np.ones(n_inputs, dtype=np.float32) if scale is None else scale.astype(np.float32)
+        self.register_buffer("inv_scale", torch.as_tensor(1.0 / scale))
+        self.hidden = nn.Linear(n_inputs, hidden)
+        self.out = nn.Linear(hidden, n_actions)
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        return self.out(torch.relu(self.hidden(state * self.inv_scale)))
+
+
+class ReplayMemory:
+    """A ring buffer of (s, a, r, s', done, k) transitions with a seeded sampler."""
+
+    def __init__(self, capacity: int, n_inputs: int) -> None:
+        self.capacity = capacity
+        self.s = np.zeros((capacity, n_inputs), dtype=np.float32)
+        self.a = np.zeros(capacity, dtype=np.int64)
+        self.r = np.zeros(capacity, dtype=np.float32)
+        self.s2 = np.zeros((capacity, n_inputs), dtype=np.float32)
+        self.done = np.zeros(capacity, dtype=np.float32)
+        self.k = np.ones(capacity, dtype=np.float32)
+        self.size = 0
+        self.pos = 0
+
+    def add(self, s, a: int, r: float, s2, done: bool, k: int = 1) -> None:
+        i = self.pos
+        self.s[i], self.a[i], self.r[i], self.s2[i] = s, a, r, s2
+        self.done[i], self.k[i] = float(done), float(k)
+        self.pos = (self.pos + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, rng: np.random.Generator, n: int) -> tuple[torch.Tensor, ...]:
+        idx = rng.integers(0, self.size, size=n)
+        return tuple(
+            torch.as_tensor(x[idx]) for x in (self.s, self.a, self.r, self.s2, self.done, self.k)
+        )
+
+    FIELDS = ("s", "a", "r", "s2", "done", "k")
+
+    def state_dict(self) -> dict:
+        """Tensors and ints only, so ``torch.load(weights_only=True)`` reads it back."""
+        state = {key: torch.from_numpy(getattr(self, key).copy()) for key in self.FIELDS}
+        return {**state, "size": self.size, "pos": self.pos}
+
+    def load_state_dict(self, state: dict) -> None:
+        for key in self.FIELDS:
+            getattr(self, key)[:] = state[key].numpy()
+        self.size, self.pos = int(state["size"]), int(state["pos"])
+
+
+@dataclasses.dataclass
+class LearnStats:
+    loss: float
+    q_mean: float
+
+
+class DQNAgent:
+    """The learner: acts epsilon-greedily, stores transitions and learns from the memory."""
+
+    def __init__(
+        self, n_inputs: int, n_actions: int, cfg: DQNCfg, seed: int, scale: np.ndarray | None
+    ) -> None:
+        self.cfg, self.n_actions = cfg, n_actions
+        torch.manual_seed(seed)
+        self.rng = np.random.default_rng(seed)
+        self.q = QNetwork(n_inputs, n_actions, cfg.hidden, scale if cfg.scale_inputs else None)
+        self.target = QNetwork(n_inputs, n_actions, cfg.hidden, scale if cfg.scale_inputs else None)
+        self.target.load_state_dict(self.q.state_dict())
+        self.optimizer = torch.optim.Adam(self.q.parameters(), lr=cfg.learning_rate)
+        self.memory = ReplayMemory(cfg.memory, n_inputs)
+        self.decisions = 0
+        self.learn_steps = 0
+
+    @property
+    def epsilon(self) -> float:
+        c = self.cfg
+        frac = min(1.0, self.decisions / max(1, c.epsilon_decay))
+        return c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
+
+    @torch.no_grad()
+    def q_values(self, state: np.ndarray) -> np.ndarray:
+        return self.q(torch.as_tensor(state, dtype=torch.float32)[None])[0].numpy()
+
+    def act(self, state: np.ndarray, greedy: bool = False) -> tuple[int, np.ndarray]:
+        """An action (epsilon-greedy unless ``greedy``) and the Q-values of ``state``."""
+        q = self.q_values(state)
+        if not greedy:
+            explore = self.rng.random() < self.epsilon
+            self.decisions += 1
+            if explore:
+                return int(self.rng.integers(self.n_actions)), q
+        return int(np.argmax(q)), q
+
+    def observe(self, s, a: int, r: float, s2, done: bool, k: int = 1) -> LearnStats | None:
+        """Store a transition and learn if it is time to."""
+        self.memory.add(s, a, r, s2, done, k)
+        c = self.cfg
+        if self.memory.size < max(c.learn_start, c.batch_size) or self.decisions % c.learn_every:
+            return None
+        return self.learn()
+
+    def learn(self) -> LearnStats:
+        c = self.cfg
+        s, a, r, s2, done, k = self.memory.sample(self.rng, c.batch_size)
+        with torch.no_grad():
+            bootstrap = self.target(s2).max(dim=1).values
+            target = r + (c.gamma**k) * (1.0 - done) * bootstrap
+        q_sa = self.q(s).gather(1, a[:, None])[:, 0]
+        if c.loss == "huber":
+            loss = nn.functional.smooth_l1_loss(q_sa, target)
+        else:
+            loss = nn.functional.mse_loss(q_sa, target)
+        self.optimizer.zero_grad()
+        loss.backward()
+        if c.grad_clip > 0:
+            nn.utils.clip_grad_norm_(self.q.parameters(), c.grad_clip)
+        self.optimizer.step()
+        self.learn_steps += 1
+        if self.learn_steps % c.target_update == 0:
+            self.target.load_state_dict(self.q.state_dict())
+        return LearnStats(float(loss.detach()), float(q_sa.detach().mean()))
+
+    # --- checkpoints ----------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            "q": self.q.state_dict(),
+            "target": self.target.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "memory": self.memory.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "decisions": self.decisions,
+            "learn_steps": self.learn_steps,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.q.load_state_dict(state["q"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.memory.load_state_dict(state["memory"])
+        self.rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        self.decisions = int(state["decisions"])
+        self.learn_steps = int(state["learn_steps"])

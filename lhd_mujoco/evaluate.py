@@ -1,0 +1,173 @@
+"""``lhd eval RUN``: the greedy policy of a finished run for N episodes, reported like the
+paper's Tables 5-7 (each episode's action sequence and score) with success and crash rates, time
+to goal, path length and articulation reversals."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from lhd_mujoco.episode import EpisodeLog
+from lhd_mujoco.experiment import inner, make_env
+from lhd_mujoco.record import recording
+from lhd_mujoco.train import Run, action_names, load_policy
+
+#: Arrows as the paper's tables draw the actions (decrease = turn right in this model).
+ARROWS = {
+    "forward": "↑",
+    "backward": "↓",
+    "left": "←",
+    "right": "→",
+    "increase": "←",
+    "decrease": "→",
+    "hold": "·",
+}
+EVAL_SEED = 1_000_000
+
+
+def articulation_reversals(articulations: list[float], tolerance: float = math.radians(1.0)) -> int:
+    """How often the steering changes direction (left to right or back) over an episode."""
+    reversals, direction, last = 0, 0, None
+    for g in articulations:
+        if last is not None and abs(g - last) > tolerance:
+            d = 1 if g > last else -1
+            if direction and d != direction:
+                reversals += 1
+            direction = d
+        if last is None or abs(g - last) > tolerance:
+            last = g
+    return reversals
+
+
+def path_length(log: EpisodeLog) -> float:
+    pts = log.path()
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) if len(pts) > 1 else 0.0
+
+
+@dataclasses.dataclass
+class EvalReport:
+    run: str
+    episodes: list[dict[str, Any]]
+
+    @property
+    def summary(self) -> dict[str, float]:
+        eps = self.episodes
+        goals = [e["time_to_goal"] for e in eps if e["success"]]
+        return {
+            "episodes": len(eps),
+            "success_rate": float(np.mean([e["success"] for e in eps])),
+            "crash_rate": float(np.mean([e["crash"] for e in eps])),
+            "mean_return": float(np.mean([e["return"] for e in eps])),
+            "mean_time_to_goal": float(np.mean(goals)) if goals else math.nan,
+            "mean_path_length": float(np.mean([e["path_length"] for e in eps])),
+            "mean_reversals": float(np.mean([e["reversals"] for e in eps])),
+        }
+
+    def table(self) -> str:
+        """A Markdown table like the paper's Tables 5-7."""
+        width = max((len(e["actions"]) for e in self.episodes), default=0)
+        head = "| episode | " + " | ".join(f"step {i + 1}" for i in range(width))
+        head += " | score | outcome |\n|---|" + "---|" * (width + 2)
+        lines = [head]
+        for e in self.episodes:
+            cells = [ARROWS.get(a, a) for a in e["actions"]] + ["/"] * (width - len(e["actions"]))
+            outcome = "goal" if e["success"] else "crash" if e["crash"] else "time out"
+            lines.append(
+                f"| {e['episode']} | "
+                + " | ".join(cells)
+                + f" | {e['agent_return']:.2f} | {outcome} |"
+            )
+        return "\n".join(lines)
+
+    def lines(self) -> list[str]:
+        s = self.summary
+        return [
+            f"{self.run}: {s['episodes']} greedy episodes",
+            f"  success rate       {100 * s['success_rate']:.0f} %",
+            f"  crash rate         {100 * s['crash_rate']:.0f} %",
+            f"  mean return        {s['mean_return']:.2f}",
+            f"  time to goal       {s['mean_time_to_goal']:.1f} s (successful episodes)",
+            f"  path length        {s['mean_path_length']:.1f} m",
+            f"  steering reversals {s['mean_reversals']:.1f} per episode",
+        ]
+
+
+def evaluate(
+    root: Path, episodes: int = 10, record: bool = True, progress: bool = True
+) -> EvalReport:
+    """Run the greedy policy of the run in ``root``; writes ``eval/`` there."""
+    from tqdm import tqdm
+
+    run = Run(root)
+    cfg = run.experiment()
+    if not run.policy.is_file():
+        raise FileNotFoundError(f"{run.root}: the run has no policy.pt yet (is it finished?)")
+    q, meta = load_policy(run.policy)
+    env = make_env(cfg)
+    lhd = inner(env)
+    names = action_names(env)
+    if meta["observation_names"] != lhd.observation_names():
+        raise ValueError(
+            f"{run.policy}: trained on {meta['observation_names']}, "
+            f"the environment gives {lhd.observation_names()}"
+        )
+    out = run.root / "eval"
+    out.mkdir(exist_ok=True)
+    rows = []
+    target = out / "eval.rrd" if record else None
+    with recording(target, f"{cfg.name}-eval") as rec:
+        for i in tqdm(range(episodes), disable=not progress, desc="eval", unit="ep"):
+            seed = EVAL_SEED + i
+            if rec is not None:
+                rec.log_world(lhd)
+                rec.begin_episode(i)
+                state = {"q": None}
+                lhd.on_step = lambda e, s=state, ep=i: rec.log_step(
+                    e, ep, s["q"] if e.history[-1].driver == "agent" else None, names
+                )
+            obs, info = env.reset(seed=seed)
+            done = bool(info.get("episode_over", False))
+            while not done:
+                with torch.no_grad():
+                    qv = q(torch.as_tensor(obs)[None])[0].numpy()
+                if rec is not None:
+                    state["q"] = qv
+                obs, _, term, trunc, info = env.step(int(np.argmax(qv)))
+                done = term or trunc
+            lhd.on_step = None
+            log = EpisodeLog.from_env(
+                lhd, seed, i, success=bool(info["goal_reached"]), crashed=bool(info["crashed"])
+            )
+            if rec is not None:
+                rec.end_episode(i, log.outcome["return"])
+            steps = log.steps
+            rows.append(
+                {
+                    "episode": i,
+                    "seed": seed,
+                    "return": log.outcome["return"],
+                    "agent_return": float(sum(s.reward for s in steps if s.driver == "agent")),
+                    "success": bool(info["goal_reached"]),
+                    "crash": bool(info["crashed"]),
+                    "time_to_goal": float(lhd.data.time) if info["goal_reached"] else math.nan,
+                    "path_length": path_length(log),
+                    "reversals": articulation_reversals([s.articulation for s in steps]),
+                    "actions": [names[s.action] for s in steps if s.driver == "agent"],
+                    "agent_steps": log.outcome["agent_steps"],
+                    "follower_steps": log.outcome["follower_steps"],
+                }
+            )
+            log.save(out / "episodes" / f"episode_{i:05d}.json")
+    report = EvalReport(cfg.name, rows)
+    tmp = out / ".eval.json.tmp"
+    tmp.write_text(json.dumps({"summary": report.summary, "episodes": rows}, indent=2))
+    os.replace(tmp, out / "eval.json")
+    (out / "eval.md").write_text("\n".join(report.lines()) + "\n\n" + report.table() + "\n")
+    return report

@@ -1,0 +1,269 @@
+"""Rerun recordings of training and evaluation.
+
+Entity layout: ``world/tunnel`` (the scanned surface, static, logged once), ``world/route``
+(static), ``world/lhd/{rear_frame,front_frame,bucket}`` (poses, with their shapes logged once as
+static children), ``world/lhd/front_axle`` (a point), ``world/radar`` (the rays of the last
+decision: hits orange, misses grey), ``world/trail`` (this episode's front-axle path so far),
+``world/paths/episode_<n>`` (each finished episode's path, blue where the wall-follower drove and
+yellow where the agent did, as the paper's Fig. 17), ``plots/reward``, ``plots/q/<action>``,
+``plots/return``, ``plots/episode``. Timelines: ``decision`` (a global step counter) and
+``sim_time`` (simulated seconds within the episode).
+
+A file recording is written to a temporary file and moved into place when the recorder closes,
+which :func:`recording` guarantees even when the run is interrupted (the stream is disconnected,
+so the file has its footer).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import signal
+from collections.abc import Iterator
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import rerun as rr
+
+from lhd_mujoco.model import constants as C
+from lhd_mujoco.model.scene import tunnel_geom_name
+
+APP_ID = "lhd_mujoco"
+DRIVER_COLORS = {"follower": (40, 110, 230), "agent": (245, 190, 20)}
+HIT, MISS = (255, 120, 0), (150, 150, 150)
+
+
+def _box_mesh(half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
+    faces = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ]
+    )
+    return corners, faces
+
+
+def tunnel_mesh(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame vertices and triangles of the tunnel's radar surfaces (what the rays see)."""
+    verts, faces, offset = [], [], 0
+    for g in range(model.ngeom):
+        if not tunnel_geom_name(model, g).startswith(C.TUNNEL_RADAR_PREFIX):
+            continue
+        rot, pos = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+            mid = model.geom_dataid[g]
+            va, vn = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
+            fa, fn = model.mesh_faceadr[mid], model.mesh_facenum[mid]
+            v, f = model.mesh_vert[va : va + vn], model.mesh_face[fa : fa + fn]
+        elif model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+            v, f = _box_mesh(model.geom_size[g])
+        else:
+            continue
+        verts.append(v @ rot.T + pos)
+        faces.append(f + offset)
+        offset += len(v)
+    if not verts:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int32)
+    return np.vstack(verts), np.vstack(faces).astype(np.int32)
+
+
+class Recorder:
+    """Streams episodes of an :class:`lhd_mujoco.env.LhdTunnelEnv` to rerun.
+
+    ``target``: a ``.rrd`` path, ``"spawn"`` (a local viewer) or ``"connect"`` (``url``).
+    """
+
+    def __init__(self, target: str | Path, recording_id: str, url: str = "") -> None:
+        self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
+        self.path: Path | None = None
+        self._tmp: Path | None = None
+        if str(target) == "spawn":
+            self.rec.spawn()
+        elif str(target) == "connect":
+            self.rec.connect_grpc(url) if url else self.rec.connect_grpc()
+        else:
+            self.path = Path(target)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+            self.rec.save(self._tmp)
+        self.decision = 0
+        self._static_done = False
+        self._trail: list[tuple[float, float, float]] = []
+        self._drivers: list[str] = []
+        self.closed = False
+
+    # --- static content -------------------------------------------------------------------
+    def log_world(self, env) -> None:
+        """The tunnel, the route and the machine's shapes: once per recording."""
+        if self._static_done:
+            return
+        rec, m, d = self.rec, env.model, env.data
+        verts, faces = tunnel_mesh(m, d)
+        if len(verts):
+            rec.log(
+                "world/tunnel",
+                rr.Mesh3D(
+                    vertex_positions=verts,
+                    triangle_indices=faces,
+                    vertex_colors=np.tile([[150, 140, 130]], (len(verts), 1)),
+                ),
+                static=True,
+            )
+        route = env.scenario.route
+        if route is not None:
+            z = float(env.scenario.start[2]) + 0.05
+            pts = np.c_[route.points, np.full(len(route.points), z)]
+            rec.log(
+                "world/route",
+                rr.LineStrips3D([pts], colors=[(60, 200, 90)], radii=0.04),
+                static=True,
+            )
+        for name in (C.REAR_FRAME, C.FRONT_FRAME, C.BUCKET):
+            body = m.body(name).id
+            centers, halves = [], []
+            for g in range(m.ngeom):
+                if (
+                    m.geom_bodyid[g] == body
+                    and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+                    and m.geom_group[g] == 3
+                ):
+                    centers.append(m.geom_pos[g])
+                    halves.append(m.geom_size[g])
+            if centers:
+                rec.log(
+                    f"world/lhd/{name}/shape",
+                    rr.Boxes3D(
+                        centers=centers,
+                        half_sizes=halves,
+                        colors=[(240, 175, 20)],
+                        fill_mode="solid",
+                    ),
+                    static=True,
+                )
+        self._static_done = True
+
+    # --- per decision ---------------------------------------------------------------------
+    def begin_episode(self, episode: int) -> None:
+        self._trail, self._drivers = [], []
+        self.rec.set_time("decision", sequence=self.decision)
+        self.rec.log("plots/episode", rr.Scalars(float(episode)))
+
+    def log_step(
+        self,
+        env,
+        episode: int,
+        q_values: np.ndarray | None = None,
+        action_names: list[str] | None = None,
+    ) -> None:
+        """The state after the environment's latest step."""
+        rec, m, d = self.rec, env.model, env.data
+        step = env.history[-1]
+        self.decision += 1
+        rec.set_time("decision", sequence=self.decision)
+        rec.set_time("sim_time", duration=float(d.time))
+        for name in (C.REAR_FRAME, C.FRONT_FRAME, C.BUCKET):
+            body = m.body(name).id
+            w, x, y, z = d.xquat[body]
+            rec.log(
+                f"world/lhd/{name}",
+                rr.Transform3D(
+                    translation=d.xpos[body], quaternion=rr.Quaternion(xyzw=[x, y, z, w])
+                ),
+            )
+        axle = d.site_xpos[env.handles.front_axle]
+        rec.log(
+            "world/lhd/front_axle",
+            rr.Points3D([axle], radii=0.15, colors=[DRIVER_COLORS[step.driver]]),
+        )
+        strips, colors = [], []
+        for name, fan in env.radar.fans.items():
+            origin, dirs = env.radar.ray_frames(d, name)
+            dist = env.reading.dist[name]
+            for i, direction in enumerate(dirs):
+                hit = math.isfinite(dist[i])
+                length = dist[i] if hit else fan.limits[i]
+                strips.append([origin, origin + direction * length])
+                colors.append(HIT if hit else MISS)
+        rec.log("world/radar", rr.LineStrips3D(strips, colors=colors, radii=0.02))
+        self._trail.append((axle[0], axle[1], axle[2]))
+        self._drivers.append(step.driver)
+        rec.log(
+            "world/trail",
+            rr.LineStrips3D([self._trail], colors=[DRIVER_COLORS[step.driver]], radii=0.06),
+        )
+        rec.log("plots/reward", rr.Scalars(step.reward))
+        rec.log("plots/driver_is_agent", rr.Scalars(1.0 if step.driver == "agent" else 0.0))
+        if q_values is not None:
+            names = action_names or [str(i) for i in range(len(q_values))]
+            for name, q in zip(names, q_values, strict=True):
+                rec.log(f"plots/q/{name}", rr.Scalars(float(q)))
+
+    def end_episode(self, episode: int, episode_return: float) -> None:
+        """The finished path, split into stretches by driver, and the episode's return."""
+        rec = self.rec
+        rec.set_time("decision", sequence=self.decision)
+        rec.log("plots/return", rr.Scalars(float(episode_return)))
+        if not self._trail:
+            return
+        strips, colors, start = [], [], 0
+        for i in range(1, len(self._trail) + 1):
+            if i == len(self._trail) or self._drivers[i] != self._drivers[start]:
+                pts = self._trail[max(0, start - 1) : i]
+                if len(pts) >= 2:
+                    strips.append(pts)
+                    colors.append(DRIVER_COLORS[self._drivers[start]])
+                start = i
+        if strips:
+            rec.log(
+                f"world/paths/episode_{episode:05d}",
+                rr.LineStrips3D(strips, colors=colors, radii=0.05),
+            )
+
+    def close(self) -> None:
+        """Flush, disconnect (writes the footer) and move the file into place."""
+        if self.closed:
+            return
+        self.closed = True
+        self.rec.flush()
+        self.rec.disconnect()
+        if self._tmp is not None and self._tmp.exists():
+            os.replace(self._tmp, self.path)
+
+
+@contextlib.contextmanager
+def recording(
+    target: str | Path | None, recording_id: str, url: str = ""
+) -> Iterator[Recorder | None]:
+    """A recorder that is closed properly however the block ends (errors, Ctrl-C, SIGTERM)."""
+    if target in (None, "none", ""):
+        yield None
+        return
+    rec = Recorder(target, recording_id, url)
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def on_term(signum, frame):  # turn SIGTERM into an exception so ``finally`` runs
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    try:
+        signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not in the main thread
+        previous = None
+    try:
+        yield rec
+    finally:
+        rec.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

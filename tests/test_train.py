@@ -1,0 +1,192 @@
+"""Training runs: their files, determinism, identical resumption after an interruption, the
+exported policy, the rerun recording checked against the episode logs, and evaluation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+import lhd_mujoco.train as train_mod
+from lhd_mujoco.cli import main as lhd
+from lhd_mujoco.evaluate import articulation_reversals, evaluate
+from lhd_mujoco.experiment import load_experiment
+from lhd_mujoco.train import Run, load_policy, train
+
+QUICK = ["episodes=6", "checkpoint_every=3", "dqn.learn_start=8", "dqn.batch_size=8"]
+
+
+def rows_without_time(run: Run) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "wall_time"} for r in run.rows()]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    cfg = load_experiment("tcb_dqn_procedural", QUICK)
+    root = tmp_path_factory.mktemp("runs") / "a"
+    return train(cfg, root, progress=False)
+
+
+def test_run_writes_its_files(finished: Run) -> None:
+    for f in (
+        finished.config,
+        finished.csv,
+        finished.logs,
+        finished.policy,
+        finished.onnx,
+        finished.curve,
+        finished.recording,
+    ):
+        assert f.is_file() and f.stat().st_size > 0, f
+    assert list(finished.tb.glob("events.out.tfevents.*"))
+    assert sorted(p.name for p in finished.checkpoints.glob("*.pt")) == [
+        "episode_00002.pt",
+        "episode_00005.pt",
+    ]
+    rows = finished.rows()
+    assert [int(r["episode"]) for r in rows] == list(range(6))
+    for r in rows:
+        assert int(r["length"]) == int(r["agent_steps"]) + int(r["follower_steps"])
+        assert int(r["follower_steps"]) > 0  # TCB: the wall-follower drove the stem
+    assert finished.experiment().episodes == 6
+    assert len(finished.episode_logs()) == 6
+
+
+def test_same_seed_same_training_curve(finished: Run, tmp_path) -> None:
+    again = train(finished.experiment(), tmp_path / "b", progress=False, record="none")
+    assert rows_without_time(again) == rows_without_time(finished)
+    other = train(
+        load_experiment("tcb_dqn_procedural", [*QUICK, "seed=5"]),
+        tmp_path / "c",
+        progress=False,
+        record="none",
+    )
+    assert rows_without_time(other) != rows_without_time(finished)
+
+
+def test_interrupted_run_resumes_identically(finished: Run, tmp_path, monkeypatch) -> None:
+    real = train_mod.run_episode
+
+    def dies_at_4(env, agent, cfg, episode, *a, **k):
+        if episode == 4:
+            raise KeyboardInterrupt
+        return real(env, agent, cfg, episode, *a, **k)
+
+    monkeypatch.setattr(train_mod, "run_episode", dies_at_4)
+    root = tmp_path / "interrupted"
+    with pytest.raises(KeyboardInterrupt):
+        train(finished.experiment(), root, progress=False)
+    run = Run(root)
+    assert len(run.rows()) == 4  # episodes 0-3 written, checkpoint after episode 2
+    from lhd_mujoco.playback import check_recording
+
+    assert check_recording(run.recording) > 0  # the interrupted recording is readable
+    monkeypatch.setattr(train_mod, "run_episode", real)
+    train(None, root, resume=True, progress=False)
+    assert rows_without_time(run) == rows_without_time(finished)
+    assert (root / "training_from_00003.rrd").is_file()
+    a, _ = load_policy(finished.policy)
+    b, _ = load_policy(run.policy)
+    for pa, pb in zip(a.state_dict().values(), b.state_dict().values(), strict=True):
+        assert torch.equal(pa, pb)
+
+
+def test_policy_exports_match(finished: Run) -> None:
+    import onnxruntime as ort
+
+    q, meta = load_policy(finished.policy)
+    assert meta["observation_names"] == [
+        "speed",
+        "articulation",
+        "d_left",
+        "d_right",
+        "distance_to_goal",
+    ]
+    assert meta["action_names"] == ["decrease", "increase"]
+    states = (
+        np.random.default_rng(0)
+        .uniform([0, -0.6, 1, 1, 0], [1.7, 0.6, 4, 4, 40], size=(16, 5))
+        .astype(np.float32)
+    )
+    with torch.no_grad():
+        expected = q(torch.as_tensor(states)).numpy()
+    session = ort.InferenceSession(str(finished.onnx))
+    got = session.run(["q_values"], {"state": states})[0]
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-5)
+
+
+def test_recording_matches_the_episode_logs(finished: Run) -> None:
+    import rerun.chunk as rc
+
+    axle, reward = [], []
+    for chunk in rc.RrdReader(str(finished.recording)).stream():
+        batch = chunk.to_record_batch()
+        if chunk.entity_path == "/world/lhd/front_axle":
+            order = batch.column("decision").to_pylist()
+            pts = batch.column("Points3D:positions").to_pylist()
+            axle += list(zip(order, pts, strict=True))
+        elif chunk.entity_path == "/plots/reward":
+            order = batch.column("decision").to_pylist()
+            reward += list(
+                zip(order, [v[0] for v in batch.column("Scalars:scalars").to_pylist()], strict=True)
+            )
+    steps = [s for log in finished.episode_logs() for s in log.steps]
+    assert len(axle) == len(steps) == len(reward)
+    axle.sort(key=lambda t: t[0])
+    reward.sort(key=lambda t: t[0])
+    recorded = np.array([p[0][:2] for _, p in axle])
+    np.testing.assert_allclose(recorded, [s.front_axle for s in steps], atol=1e-4)
+    np.testing.assert_allclose([r for _, r in reward], [s.reward for s in steps], atol=1e-5)
+
+
+def test_evaluate_reports_like_the_papers_tables(finished: Run) -> None:
+    report = evaluate(finished.root, episodes=3, record=False, progress=False)
+    s = report.summary
+    assert s["episodes"] == 3 and 0.0 <= s["success_rate"] <= 1.0
+    assert s["success_rate"] + s["crash_rate"] <= 1.0 + 1e-9
+    for e in report.episodes:
+        assert set(e["actions"]) <= {"decrease", "increase"}
+        assert len(e["actions"]) == e["agent_steps"]
+        assert e["path_length"] > 20.0  # the follower drove the 30 m stem at least
+        assert e["success"] == (not math.isnan(e["time_to_goal"]))
+    table = report.table()
+    assert table.count("\n") == 3 + 1 and "score" in table
+    assert (finished.root / "eval" / "eval.json").is_file()
+
+
+def test_articulation_reversals_counts_direction_changes() -> None:
+    r = math.radians
+    assert articulation_reversals([0, r(10), r(20), r(10), r(-5), r(0), r(0)]) == 2
+    assert articulation_reversals([0, r(5), r(10), r(38)]) == 0
+    assert articulation_reversals([0, r(0.5), r(-0.5), r(0.3)]) == 0  # jitter is not steering
+
+
+def test_cli_train_and_bad_input(tmp_path, capsys) -> None:
+    out = tmp_path / "cli"
+    code = lhd(
+        [
+            "train",
+            "--config",
+            "tcb_dqn_procedural",
+            "episodes=2",
+            "--out",
+            str(out),
+            "--rerun",
+            "none",
+        ]
+    )
+    assert code == 0 and len(Run(out).rows()) == 2
+    assert lhd(["train", "--config", "tcb_dqn_procedural", "episodes=2", "--out", str(out)]) == 2
+    assert "already there" in capsys.readouterr().err
+    assert (
+        lhd(
+            ["train", "--config", "tcb_dqn_procedural", "dqn.hiden=3", "--out", str(tmp_path / "x")]
+        )
+        == 2
+    )
+    assert "unknown key" in capsys.readouterr().err
+    assert lhd(["train", "--config", str(tmp_path / "nope.toml")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
