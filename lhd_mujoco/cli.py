@@ -122,6 +122,23 @@ def _drive(args: argparse.Namespace) -> int:
     return 0
 
 
+def _experiment(args: argparse.Namespace) -> int:
+    from lhd_mujoco.paper import main as paper
+
+    if args.which != "paper":
+        return _fail("experiment", f"unknown experiment {args.which!r} (paper)")
+    out = (
+        Path(args.out)
+        if args.out
+        else (paths.RUNS_DIR / "paper-quick" if args.quick else paths.REPO_DIR / "docs")
+    )
+    try:
+        paper(out, quick=args.quick, jobs=args.jobs, ray_address=args.ray, seeds=args.seeds)
+    except (ValueError, FileNotFoundError) as e:
+        return _fail("experiment", str(e))
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from lhd_mujoco.demo import run_demo
 
@@ -177,6 +194,15 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--mujoco", action="store_true", help="re-simulate in the MuJoCo viewer")
     rp.add_argument("--eval", action="store_true", help="with --mujoco: an evaluation episode")
     rp.set_defaults(func=_replay)
+
+    ex = sub.add_parser("experiment", help="reproduce the paper's experiments (docs/results.md)")
+    ex.add_argument("which", choices=["paper"])
+    ex.add_argument("--quick", action="store_true", help="one seed, a few episodes")
+    ex.add_argument("--seeds", type=int, default=5)
+    ex.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
+    ex.add_argument("--ray", metavar="ADDRESS", help="run on a Ray cluster (pip install .[ray])")
+    ex.add_argument("--out", help="report folder (default docs/, or runs/paper-quick with --quick)")
+    ex.set_defaults(func=_experiment)
 
     dr = sub.add_parser("drive", help="drive the LHD with the keyboard in the MuJoCo viewer")
     dr.add_argument("--scenario", default="intersection")

@@ -42,6 +42,7 @@ CSV_FIELDS = [
     "crash",
     "mid_reached",
     "final_distance",
+    "progress",
     "sim_time",
     "epsilon",
     "loss",
@@ -136,6 +137,7 @@ def run_episode(
         "crash": int(bool(info["crashed"])),
         "mid_reached": int(any(s.terms.get("mid", 0.0) != 0.0 for s in steps)),
         "final_distance": float(info["distance_to_goal"]),
+        "progress": route_progress(lhd),
         "sim_time": float(lhd.data.time),
         "epsilon": agent.epsilon,
         "loss": float(np.mean(losses)) if losses else math.nan,
@@ -148,6 +150,14 @@ def run_episode(
     if recorder is not None:
         recorder.end_episode(episode, total)
     return EpisodeResult(row, log)
+
+
+def route_progress(lhd) -> float:
+    """The furthest distance along the scenario's route the front axle reached [m]."""
+    route = lhd.scenario.route
+    if route is None or not lhd.history:
+        return math.nan
+    return max(route.project(np.asarray(s.front_axle)) for s in lhd.history)
 
 
 class Run:
