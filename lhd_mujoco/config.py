@@ -265,6 +265,11 @@ class EnvCfg:
     heading to the next route node)."""
     control_dt: float = 1.0
     """Decision period [s]: each action is held this long (the paper: 1 s)."""
+    tcb_speed: float | None = None
+    """Forward speed while a TCB decrease/increase is carried out [m/s]; None = top speed."""
+    tcb_step: float | None = None
+    """Articulation change of one TCB decrease/increase [deg]; None = what the steering does in
+    one decision at its full rate (20 deg for 1 s, as the paper's DQN turns)."""
     crash_check_dt: float = 0.1
     """Contacts are checked this often within a decision [s]."""
     terminate_on_crash: bool = True

@@ -279,7 +279,9 @@ class LhdTunnelEnv(gym.Env):
         cmd = (
             DriveCommand()
             if choice is None
-            else self.drive.command_for(choice, self.data, self.cfg.control_dt)
+            else self.drive.command_for(
+                choice, self.data, self.cfg.control_dt, self.cfg.tcb_step, self.cfg.tcb_speed
+            )
         )
         return self.step_command(cmd, driver="agent", action=int(action))
 

@@ -57,7 +57,11 @@ class Scenario:
 
 # --- tunnels without a route graph: the procedural box tunnels ------------------------------
 def _procedural(name: str) -> procedural.ProceduralTunnel:
-    makers = {"straight": procedural.straight_drift, "t_junction": procedural.t_junction}
+    makers = {
+        "straight": procedural.straight_drift,
+        "t_junction": procedural.t_junction,
+        "crossing": procedural.crossing,
+    }
     if name not in makers:
         raise ValueError(f"procedural:{name}: unknown procedural tunnel (known: {sorted(makers)})")
     return makers[name]()

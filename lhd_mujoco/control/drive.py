@@ -160,7 +160,14 @@ class Drive:
             raise KeyError(f"unknown bucket pose {cmd.bucket!r}; poses are {sorted(BUCKET_POSES)}")
         return speed, gamma, bucket
 
-    def command_for(self, action: Action | int, data: mujoco.MjData, period: float) -> DriveCommand:
+    def command_for(
+        self,
+        action: Action | int,
+        data: mujoco.MjData,
+        period: float,
+        tcb_step: float | None = None,
+        tcb_speed: float | None = None,
+    ) -> DriveCommand:
         """The command one of the paper's actions gives for a decision of ``period`` [s].
 
         FORWARD raises the speed command by ``acceleration * period`` and BACKWARD lowers it by
@@ -172,6 +179,7 @@ class Drive:
         action = Action(action)
         v, g = h.speed_command(data), h.articulation_command(data)
         dg = math.radians(cfg.articulation_rate) * period
+        dg_tcb = dg if tcb_step is None else min(dg, math.radians(tcb_step))
         if action is Action.FORWARD:
             return DriveCommand(speed=v + cfg.acceleration * period)
         if action is Action.BACKWARD:
@@ -180,9 +188,10 @@ class Drive:
             return DriveCommand(articulation=g + dg)
         if action is Action.RIGHT:
             return DriveCommand(articulation=g - dg)
+        v_tcb = cfg.max_speed if tcb_speed is None else min(tcb_speed, cfg.max_speed)
         if action is Action.DECREASE:
-            return DriveCommand(speed=cfg.max_speed, articulation=g - dg)
-        return DriveCommand(speed=cfg.max_speed, articulation=g + dg)
+            return DriveCommand(speed=v_tcb, articulation=g - dg_tcb)
+        return DriveCommand(speed=v_tcb, articulation=g + dg_tcb)
 
     # --- control segments -----------------------------------------------------------------
     def plan(self, data: mujoco.MjData, cmd: DriveCommand, duration: float) -> list[Segment]:

@@ -174,6 +174,64 @@ def t_junction(
     )
 
 
+def _face(a: tuple[float, float], b: tuple[float, float], height: float) -> Box:
+    """A wall whose inner face runs from a to b, the rock on the right of a -> b."""
+    t = WALL_THICKNESS / 2
+    (ax, ay), (bx, by) = a, b
+    length = math.hypot(bx - ax, by - ay)
+    ux, uy = (bx - ax) / length, (by - ay) / length
+    rx, ry = uy, -ux  # right-hand normal: into the rock
+    cx, cy = (ax + bx) / 2 + rx * t, (ay + by) / 2 + ry * t
+    return Box((cx, cy, height / 2), (length / 2 + t, t, height / 2), yaw=math.atan2(uy, ux))
+
+
+def crossing(
+    length: float = 56.0,
+    junction_x: float = 40.0,
+    left: float = 13.5,
+    right: float = 26.0,
+    width: float = 5.0,
+    height: float = 4.5,
+    chamfer: float = 10.0,
+) -> ProceduralTunnel:
+    """A drift along +x from x = 0 to ``length`` crossed at ``junction_x`` by a drift running
+    ``left`` metres to +y and ``right`` metres to -y, corners cut by ``chamfer`` [m]: the layout of
+    the synthetic intersection scan, in boxes."""
+    hw, c, j = width / 2, chamfer, junction_x
+    # the open space's outline, counter-clockwise, so the rock is on the right of each face
+    outline = [
+        (0.0, -hw),
+        (j - hw - c, -hw),
+        (j - hw, -hw - c),
+        (j - hw, -right),
+        (j + hw, -right),
+        (j + hw, -hw - c),
+        (j + hw + c, -hw),
+        (length, -hw),
+        (length, hw),
+        (j + hw + c, hw),
+        (j + hw, hw + c),
+        (j + hw, left),
+        (j - hw, left),
+        (j - hw, hw + c),
+        (j - hw - c, hw),
+        (0.0, hw),
+    ]
+    # walk it clockwise (reverse) so each face's rock lies on its right
+    ring = outline[::-1]
+    walls = [_face(ring[i], ring[(i + 1) % len(ring)], height) for i in range(len(ring))]
+    walls += [
+        _roof(0.0, length, -hw, hw, height),
+        _roof(j - hw - c, j + hw + c, -right, left, height),
+    ]
+    floor = Box(
+        (length / 2, (left - right) / 2, -0.25), (length / 2 + 1.0, (left + right) / 2 + 1.0, 0.25)
+    )
+    return ProceduralTunnel(
+        "crossing", width, height, tuple(walls), floor, start=(7.0, 0.0, 0.0), junction=(j, 0.0)
+    )
+
+
 def route_xy(tunnel: ProceduralTunnel, turn_radius: float = 6.0, step: float = 0.25) -> np.ndarray:
     """A drivable centre-line route (N, 2) [m]: down the drift, and for a T-junction a right
     turn of ``turn_radius`` into the crossing drift, ending 5 m before its end wall (the bucket
@@ -185,6 +243,8 @@ def route_xy(tunnel: ProceduralTunnel, turn_radius: float = 6.0, step: float = 0
         return np.c_[xs, np.zeros_like(xs)]
     jx, jy = tunnel.junction
     arm = tunnel.floor.half[1] - 1.0
+    if tunnel.name == "crossing":  # the right branch ends at the floor's -y edge
+        arm = tunnel.floor.half[1] - tunnel.floor.center[1] - 1.0
     straight = np.arange(x0, jx - turn_radius, step)
     angles = np.linspace(math.pi / 2, 0.0, max(8, int(turn_radius * math.pi / 2 / step)))
     cx, cy = jx - turn_radius, jy - turn_radius

@@ -1,0 +1,325 @@
+"""``lhd experiment paper``: the paper's experiments with several seeds each, written up beside
+its numbers in ``docs/results.md`` with figures and the exact commands.
+
+1. Hidden-layer sweep (its Sec. 3.1.1, Tables 3-5, Fig. 13): DQN on the straight drift (Eq. 7)
+   with 5, 10, 15, 20 and 25 hidden neurons; statistics of episodes 100-140.
+2. Turning (Sec. 3.1.2 against 3.2.1, Tables 6-7, Figs. 14-15): DQN with Eq. 8 against TCB-DQN
+   with Eq. 9 on the intersection; episodes and wall-clock to convergence.
+3. Robustness (Sec. 3.2.2, Figs. 16-17): TCB-DQN with Eq. 10 on the two-intersection network,
+   and pure DQN with Eq. 10 on the same budget.
+
+Runs are independent: they run in parallel on the local cores (``--jobs``) or on a Ray cluster
+(``--ray ADDRESS``); each run is seeded and single-threaded, so the results are identical
+whichever way they ran.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import platform
+import shutil
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lhd_mujoco import paths
+
+PAPER = {
+    "table4": {  # group: mean, std, min, median, max of episodes 100-140 (the paper's Table 4)
+        5: (-1.58001, 2.07777, -5.11647, -1.54344, 1.82062),
+        10: (-14.39721, 1.09886, -15.60397, -14.70304, -11.90487),
+        15: (3.08222, 0.45751, 2.67798, 2.86441, 4.21315),
+        20: (-7.8594, 1.7001, -11.80333, -7.15154, -6.29695),
+        25: (0.39877, 2.04473, -1.75212, -0.21574, 4.82521),
+    },
+    "turning": {"dqn_converged": 450, "tcb_converged": 100, "time_reduction": 0.77},
+    "robustness": {
+        "first_intersection": 250,
+        "second_intersection": 1800,
+        "converged": 2000,
+        "dqn_budget": 1200,
+    },
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One training run of the study."""
+
+    study: str
+    label: str
+    experiment: str
+    overrides: tuple[str, ...]
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.study}-{self.label}-seed{self.seed}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    seeds: int
+    sweep_episodes: int
+    turning_dqn_episodes: int
+    turning_tcb_episodes: int
+    network_tcb_episodes: int
+    network_dqn_episodes: int
+    neurons: tuple[int, ...] = (5, 10, 15, 20, 25)
+    window: tuple[int, int] = (100, 140)
+
+    @classmethod
+    def full(cls, seeds: int = 5) -> Plan:
+        return cls(seeds, 141, 600, 300, 2400, 1200)
+
+    @classmethod
+    def quick(cls) -> Plan:
+        return cls(1, 6, 6, 6, 6, 4, neurons=(5, 15), window=(2, 6))
+
+
+def plan_runs(plan: Plan) -> list[RunSpec]:
+    runs = []
+    for seed in range(plan.seeds):
+        for n in plan.neurons:
+            runs.append(
+                RunSpec(
+                    "sweep",
+                    f"h{n}",
+                    "dqn_straight",
+                    (f"dqn.hidden={n}", f"episodes={plan.sweep_episodes}"),
+                    seed,
+                )
+            )
+        runs.append(
+            RunSpec(
+                "turning",
+                "dqn",
+                "dqn_intersection",
+                (f"episodes={plan.turning_dqn_episodes}",),
+                seed,
+            )
+        )
+        runs.append(
+            RunSpec(
+                "turning",
+                "tcb",
+                "tcb_dqn_intersection",
+                (f"episodes={plan.turning_tcb_episodes}",),
+                seed,
+            )
+        )
+        runs.append(
+            RunSpec(
+                "robustness",
+                "tcb",
+                "tcb_dqn_network",
+                (f"episodes={plan.network_tcb_episodes}",),
+                seed,
+            )
+        )
+        runs.append(
+            RunSpec(
+                "robustness", "dqn", "dqn_network", (f"episodes={plan.network_dqn_episodes}",), seed
+            )
+        )
+    return runs
+
+
+def execute(spec: RunSpec, runs_dir: str) -> dict[str, Any]:
+    """Train one run (in a worker process); returns where it is and how long it took."""
+    import torch
+
+    from lhd_mujoco.experiment import load_experiment
+    from lhd_mujoco.train import Run, train
+
+    torch.set_num_threads(1)
+    cfg = load_experiment(
+        spec.experiment,
+        [*spec.overrides, f"seed={spec.seed}", f"name='{spec.name}'", "checkpoint_every=0"],
+    )
+    root = Path(runs_dir) / spec.name
+    t0 = time.perf_counter()
+    if Run(root).policy.is_file() and len(Run(root).rows()) == cfg.episodes:
+        return {"name": spec.name, "root": str(root), "seconds": None, "cached": True}
+    train(cfg, root, force=True, progress=False, record="none")
+    return {
+        "name": spec.name,
+        "root": str(root),
+        "seconds": time.perf_counter() - t0,
+        "cached": False,
+    }
+
+
+def run_all(
+    specs: list[RunSpec],
+    runs_dir: Path,
+    jobs: int,
+    ray_address: str | None,
+    log: Callable[[str], None] = print,
+) -> list[dict[str, Any]]:
+    """Every run, on local processes or on Ray; the order of ``specs`` is kept."""
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    if ray_address:
+        import ray
+
+        ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
+        remote = ray.remote(num_cpus=1)(execute)
+        futures = [remote.remote(s, str(runs_dir)) for s in specs]
+        out = []
+        for i, f in enumerate(futures):
+            out.append(ray.get(f))
+            log(f"  [{i + 1}/{len(specs)}] {out[-1]['name']}")
+        return out
+    if jobs <= 1:
+        out = []
+        for i, s in enumerate(specs):
+            out.append(execute(s, str(runs_dir)))
+            log(f"  [{i + 1}/{len(specs)}] {s.name}")
+        return out
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        futures = [pool.submit(execute, s, str(runs_dir)) for s in specs]
+        out = []
+        for i, f in enumerate(futures):
+            out.append(f.result())
+            log(f"  [{i + 1}/{len(specs)}] {out[-1]['name']}")
+        return out
+
+
+# --- analysis --------------------------------------------------------------------------------
+def ci95(values: list[float]) -> tuple[float, float]:
+    """Mean and the half-width of a 95 % t confidence interval across seeds."""
+    from scipy import stats
+
+    v = np.asarray([x for x in values if math.isfinite(x)], dtype=float)
+    if len(v) == 0:
+        return math.nan, math.nan
+    if len(v) == 1:
+        return float(v[0]), math.nan
+    return float(v.mean()), float(
+        stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v))
+    )
+
+
+def fmt_ci(values: list[float], digits: int = 1) -> str:
+    m, h = ci95(values)
+    if math.isnan(m):
+        return "n/a"
+    return f"{m:.{digits}f}" if math.isnan(h) else f"{m:.{digits}f} ± {h:.{digits}f}"
+
+
+def converged_at(success: np.ndarray, window: int = 20, level: float = 0.8) -> int | None:
+    """The convergence criterion: the first episode from which the success rate over the next
+    ``window`` episodes is at least ``level`` and stays so to the end of training."""
+    if len(success) < window:
+        return None
+    rate = np.convolve(success, np.ones(window) / window, mode="valid")
+    ok = rate >= level
+    if not ok[-1]:
+        return None
+    bad = np.flatnonzero(~ok)
+    return int(bad[-1] + 1) if len(bad) else 0
+
+
+def first_episode(flags: np.ndarray) -> int | None:
+    hit = np.flatnonzero(flags)
+    return int(hit[0]) if len(hit) else None
+
+
+def load_rows(root: str) -> dict[str, np.ndarray]:
+    from lhd_mujoco.train import Run
+
+    rows = Run(Path(root)).rows()
+    cols = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]} if rows else {}
+    return cols
+
+
+def versions() -> dict[str, str]:
+    import coacd  # noqa: F401
+    import gymnasium
+    import mujoco
+    import rerun
+    import torch
+
+    out = {
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "rerun-sdk": rerun.__version__,
+        "numpy": np.__version__,
+    }
+    try:
+        import open3d
+
+        out["open3d"] = open3d.__version__
+    except ImportError:  # pragma: no cover
+        pass
+    from lhd_mujoco import __version__
+
+    out["lhd_mujoco"] = __version__
+    out["machine"] = f"{platform.machine()}, {os.cpu_count()} cores"
+    return out
+
+
+def main(
+    out_dir: Path,
+    quick: bool,
+    jobs: int | None,
+    ray_address: str | None,
+    seeds: int = 5,
+    log: Callable[[str], None] = print,
+) -> Path:
+    """Run the whole study and write ``out_dir/results.md`` (returns its path)."""
+    from lhd_mujoco.paper_report import write_report
+
+    t0 = time.perf_counter()
+    plan = Plan.quick() if quick else Plan.full(seeds)
+    specs = plan_runs(plan)
+    runs_dir = out_dir / "runs" if quick else paths.RUNS_DIR / "paper"
+    jobs = jobs or os.cpu_count() or 1
+    log(
+        f"lhd experiment paper: {len(specs)} runs ({'quick' if quick else 'full'}), "
+        f"{'Ray at ' + ray_address if ray_address else f'{jobs} local processes'} -> {runs_dir}"
+    )
+    results = run_all(specs, runs_dir, jobs, ray_address, log)
+    for spec, result in zip(specs, results, strict=True):
+        result["spec"] = spec
+    tmp = out_dir.with_name(f".{out_dir.name}.tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    if out_dir.exists():
+        shutil.copytree(out_dir, tmp)
+    else:
+        tmp.mkdir(parents=True)
+    report = write_report(
+        plan,
+        results,
+        tmp,
+        runtime=time.perf_counter() - t0,
+        quick=quick,
+        command=_command(quick, jobs, ray_address, seeds),
+    )
+    if out_dir.exists():
+        shutil.rmtree(out_dir)
+    os.replace(tmp, out_dir)
+    log(f"written: {out_dir / report.name}")
+    return out_dir / report.name
+
+
+def _command(quick: bool, jobs: int, ray: str | None, seeds: int) -> str:
+    cmd = "tools/run lhd experiment paper"
+    if quick:
+        cmd += " --quick"
+    if seeds != 5 and not quick:
+        cmd += f" --seeds {seeds}"
+    if ray:
+        cmd += f" --ray {ray}"
+    return cmd
