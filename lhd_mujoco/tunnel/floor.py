@@ -1,0 +1,209 @@
+"""Finding the floor and flattening it into a drivable surface that follows ramps.
+
+The floor is the lowest dense layer of points. A coarse per-cell low percentile is made robust
+with a median filter (debris sticks up, ponding and ghosts drop down, roof-only cells are far
+above), refitted on the cells that agree, filled and smoothed, so the surface follows a drift's
+grade and cross-fall without the bumps. From it the plan-view *footprint* is found: the cells
+with floor below and roof above that no wall or tall obstacle occupies at machine height. Low
+clutter inside the footprint (debris, ponding, ruts: everything under ``max_debris_height``) is
+replaced by points on the smooth floor, as the paper flattened its floor by hand.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+from scipy import ndimage
+
+from lhd_mujoco.tunnel.errors import TunnelImportError
+from lhd_mujoco.tunnel.grid import Raster, disk, fill_nearest, fill_small_holes, remove_small
+from lhd_mujoco.tunnel.params import FloorParams
+from lhd_mujoco.tunnel.pointcloud import clusters
+
+#: Most plausible floor-to-roof height of a drift [m]; more means wrong units.
+MAX_TUNNEL_HEIGHT = 40.0
+
+
+@dataclasses.dataclass
+class FloorModel:
+    """The drivable floor and the open space's plan view."""
+
+    raster: Raster
+    height: np.ndarray
+    """(ny, nx) floor height [m] at each cell centre, smooth, defined everywhere."""
+    footprint: np.ndarray
+    """(ny, nx) bool: free floor at machine height (walls and tall obstacles excluded)."""
+    domain: np.ndarray
+    """(ny, nx) bool: columns with scanned floor below and roof above (the open space lies
+    inside these columns; the scan's open ends are capped where they stop)."""
+    top: float
+    """Highest point of the open space above the floor considered [m]."""
+    clear_height: float
+    """Median floor-to-roof height over the footprint [m]."""
+    clutter: np.ndarray
+    """(N,) bool per input point: small things standing free at machine height (removed)."""
+    roof: np.ndarray
+    """(ny, nx) height of the roof above the floor [m] over each cell (the open space's top)."""
+    walls: np.ndarray
+    """(ny, nx) bool: cells with walls or obstacles at machine height."""
+
+    def height_at(self, xy: np.ndarray) -> np.ndarray:
+        """Floor height [m] at plan points ``xy`` (N, 2+) (bilinear)."""
+        return self.raster.sample(self.height, np.asarray(xy, dtype=np.float64).reshape(-1, 2))
+
+    def in_footprint(self, xy: np.ndarray) -> np.ndarray:
+        """Whether each plan point lies on the footprint."""
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        iy, ix = self.raster.index(xy)
+        return self.raster.inside(xy) & self.footprint[iy, ix]
+
+    @property
+    def area(self) -> float:
+        """Footprint area [m^2]."""
+        return float(self.footprint.sum() * self.raster.cell**2)
+
+
+def _cell_percentile(raster: Raster, pts: np.ndarray, q: float) -> np.ndarray:
+    """Per-cell ``q`` quantile (0..1) of z (NaN in empty cells)."""
+    iy, ix = raster.index(pts)
+    key = iy * raster.shape[1] + ix
+    order = np.lexsort((pts[:, 2], key))
+    key_s, z_s = key[order], pts[order, 2]
+    starts = np.flatnonzero(np.r_[True, key_s[1:] != key_s[:-1]])
+    counts = np.diff(np.r_[starts, len(key_s)])
+    pick = starts + np.floor(q * (counts - 1)).astype(int)
+    out = np.full(raster.size, np.nan)
+    out[key_s[starts]] = z_s[pick]
+    return out.reshape(raster.shape)
+
+
+def _nan_median_filter(values: np.ndarray, size: int) -> np.ndarray:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN: wanted
+        return ndimage.generic_filter(values, np.nanmedian, size=size, mode="constant", cval=np.nan)
+
+
+def estimate_floor(
+    points: np.ndarray, normals: np.ndarray, params: FloorParams, path: str = "scan"
+) -> FloorModel:
+    """Find the floor, the open space's plan view and its drivable footprint. ``normals``
+    (unoriented) pick the level surfaces the floor is estimated from.
+
+    Raises :class:`TunnelImportError` when the cloud has no floor with a roof above it (not a
+    tunnel) or a floor-to-roof height no drift has (wrong units).
+    """
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    coarse = Raster.covering(lo, hi, params.estimate_cell, pad=1.0)
+    level = np.abs(normals[:, 2]) > 0.85  # floor, roof, tops: not walls
+    z_low = _cell_percentile(coarse, points[level], 0.1)
+    win = max(3, round(params.median_window / params.estimate_cell) | 1)
+    first = _nan_median_filter(z_low, win)
+    agree = np.isfinite(z_low) & (z_low > first - 0.3) & (z_low < first + 0.15)
+    if agree.sum() < 4:
+        raise TunnelImportError(path, "no floor found: not a tunnel scan")
+    kept = np.where(agree, z_low, np.nan)
+    second = _nan_median_filter(kept, win)
+    valid = np.isfinite(second)
+    smooth = fill_nearest(np.where(valid, second, 0.0), valid)
+    smooth = ndimage.gaussian_filter(smooth, params.smooth / params.estimate_cell, mode="nearest")
+
+    raster = Raster.covering(lo, hi, params.cell, pad=1.0)
+    cx, cy = raster.centres()
+    gx, gy = np.meshgrid(cx, cy)
+    height = coarse.sample(smooth, np.column_stack([gx.ravel(), gy.ravel()])).reshape(raster.shape)
+
+    h = points[:, 2] - raster.sample(height, points)
+    xy = points[:, :2]
+    cells_per_m = 1.0 / params.cell
+    floor_sup = raster.count(xy[(h > -0.2) & (h < 0.3)]) > 0
+    roof_sup = raster.count(xy[h > params.min_roof_height]) > 0
+    close = disk(1.0 * cells_per_m)
+    roof_c = ndimage.binary_fill_holes(ndimage.binary_closing(roof_sup, close, border_value=0))
+    floor_c = ndimage.binary_fill_holes(ndimage.binary_closing(floor_sup, close, border_value=0))
+    domain = roof_c & floor_c
+
+    # clutter: small clusters standing free inside the open space at machine height (the
+    # scanner's operator seen at every scan, dust, people), then specks too small to matter
+    iy, ix = raster.index(xy)
+    interior = ndimage.binary_erosion(domain, disk(0.6 * cells_per_m), border_value=0)
+    above = np.flatnonzero(h > 0.25)  # clusters standing on the floor come apart from it
+    label, sizes = clusters(points[above], params.clutter_voxel, connectivity=6)
+    clutter = np.zeros(len(points), dtype=bool)
+    clutter[above] = sizes[label] < params.clutter_points
+    clutter &= interior[iy, ix] & (h < params.min_roof_height)
+    band = (h > params.wall_band[0]) & (h < params.wall_band[1]) & ~clutter
+    walls_all = raster.count(xy[band]) > 0
+    walls = remove_small(
+        walls_all, int(params.min_obstacle_area / params.cell**2) + 1, structure=np.ones((3, 3))
+    )
+    clutter |= band & interior[iy, ix] & walls_all[iy, ix] & ~walls[iy, ix]
+    free = domain & ~ndimage.binary_dilation(walls, disk(1.0))
+    free = ndimage.binary_opening(free, disk(0.3 * cells_per_m))
+    min_cells = int(params.min_area / params.cell**2)
+    free = remove_small(free, min_cells)
+    free = fill_small_holes(free, int(0.5 / params.cell**2))
+    if free.sum() == 0:
+        raise TunnelImportError(
+            path,
+            "no floor with a roof above it found: the cloud does not look like a tunnel scan "
+            f"(needs at least {params.min_area:g} m^2 of floor under a roof higher than "
+            f"{params.min_roof_height:g} m)",
+        )
+
+    # floor-to-roof height over the footprint: a units check
+    top_h = np.full(raster.size, -np.inf)
+    np.maximum.at(top_h, iy * raster.shape[1] + ix, np.where(clutter, -np.inf, h))
+    top_h = top_h.reshape(raster.shape)[free]
+    top_h = top_h[np.isfinite(top_h)]
+    clear = float(np.median(top_h)) if len(top_h) else 0.0
+    if clear > MAX_TUNNEL_HEIGHT:
+        raise TunnelImportError(
+            path,
+            f"implausible floor-to-roof height {clear:.4g} m for a tunnel (are the coordinates "
+            "millimetres? use --units mm)",
+        )
+    top = float(min(np.percentile(top_h, 99.5) + 0.5, 40.0)) if len(top_h) else 6.0
+    # the roof over each column: the open space ends there (holes in the roof bridged)
+    roof = np.full(raster.size, -np.inf)
+    np.maximum.at(roof, iy * raster.shape[1] + ix, np.where(clutter, -np.inf, h))
+    roof = ndimage.maximum_filter(roof.reshape(raster.shape), footprint=disk(0.3 * cells_per_m))
+    roof = fill_nearest(roof, np.isfinite(roof) & (roof > params.min_roof_height))
+    roof = np.minimum(roof + 0.3, top)
+    return FloorModel(raster, height, free, domain, top, clear, clutter, roof, walls)
+
+
+def flatten(
+    points: np.ndarray, floor: FloorModel, params: FloorParams
+) -> tuple[np.ndarray, dict[str, int]]:
+    """Replace low clutter on the footprint by a clean floor.
+
+    Points lower than ``max_debris_height`` over the footprint (kept ``edge_margin`` from the
+    walls) and points under the floor anywhere in the open space's columns are removed; the
+    footprint is re-sampled on the smooth floor, four points a cell. Returns the points and
+    the counts of what changed.
+    """
+    raster = floor.raster
+    h = points[:, 2] - floor.height_at(points[:, :2])
+    iy, ix = raster.index(points)
+    inner = ndimage.binary_erosion(
+        floor.footprint, disk(params.edge_margin / raster.cell), border_value=0
+    )
+    low_clutter = inner[iy, ix] & (h < params.max_debris_height)
+    below = floor.domain[iy, ix] & (h < -0.15)
+    drop = low_clutter | below | floor.clutter
+    sub_y, sub_x = np.nonzero(inner)
+    corner = np.column_stack(
+        [raster.origin[0] + sub_x * raster.cell, raster.origin[1] + sub_y * raster.cell]
+    )
+    offsets = np.array([[0.25, 0.25], [0.75, 0.25], [0.25, 0.75], [0.75, 0.75]]) * raster.cell
+    lattice = (corner[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
+    new = np.column_stack([lattice, floor.height_at(lattice)])
+    counts = {
+        "removed_low_clutter": int(low_clutter.sum()),
+        "removed_below_floor": int((below & ~low_clutter).sum()),
+        "removed_free_standing_clutter": int((floor.clutter & ~below & ~low_clutter).sum()),
+        "floor_points_added": len(new),
+    }
+    return np.concatenate([points[~drop], new]), counts

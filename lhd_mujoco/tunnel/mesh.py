@@ -1,0 +1,275 @@
+"""Surface reconstruction: the scanned surface around the open space, as one closed mesh.
+
+1. **Open space.** A voxel grid; voxels holding points, grown by ``close_gaps``, are barriers.
+   The open space is flood-filled from seeds at machine height over the drivable footprint,
+   inside the columns that have floor below and roof above. Where the scan stops in mid-drift
+   (an open end) the columns stop too, so the open space is capped there.
+2. **Normals into the open space.** Each point's normal is flipped to point to the side where
+   the (smoothed) open space lies.
+3. **Signed distance.** Near the points, a blend of the signed distances to the tangent planes
+   of the nearest oriented points (robust to scanner noise, sub-voxel accurate); farther away,
+   the open-space mask's sign. Positive in the open space.
+4. **Isosurface** of the zero level with open3d (flying edges), oriented with normals into the
+   open space; pieces that do not bound the open space are dropped; quadric decimation
+   (open3d) bounds the triangle count.
+
+The result is closed (watertight) by construction: the field is negative on the grid border.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from lhd_mujoco.tunnel.errors import TunnelImportError
+from lhd_mujoco.tunnel.floor import FloorModel
+from lhd_mujoco.tunnel.params import SurfaceParams
+
+
+@dataclasses.dataclass
+class Volume:
+    """The voxel grid of the open space. Arrays are indexed ``[ix, iy, iz]``; voxel
+    ``(i, j, k)`` has its centre at ``origin + (i, j, k) * voxel``."""
+
+    origin: np.ndarray
+    """(3,) centre of voxel (0, 0, 0) [m]."""
+    voxel: float
+    void: np.ndarray
+    """bool: the open space."""
+    sdf: np.ndarray
+    """float32: signed distance-like value [m], positive in the open space."""
+
+    def to_index(self, p: np.ndarray) -> np.ndarray:
+        """Fractional voxel coordinates of points ``p`` (N, 3)."""
+        return (np.asarray(p) - self.origin) / self.voxel
+
+    def sample_void(self, p: np.ndarray, smooth: np.ndarray | None = None) -> np.ndarray:
+        """Open-space indicator (0..1, trilinear) at points ``p`` (N, 3)."""
+        field = self.void.astype(np.float32) if smooth is None else smooth
+        return ndimage.map_coordinates(
+            field, self.to_index(p).T, order=1, mode="constant", cval=0.0
+        )
+
+    def rock_depth(self, p: np.ndarray, direction: np.ndarray, limit: float) -> np.ndarray:
+        """How far [m] one can go from each point along ``direction`` (unit, N x 3) before
+        meeting open space again, up to ``limit`` (rock behind thin objects is thin)."""
+        steps = np.arange(self.voxel, limit + 1e-9, self.voxel / 2)
+        depth = np.full(len(p), limit)
+        alive = np.ones(len(p), dtype=bool)
+        for s in steps:
+            idx = np.flatnonzero(alive)
+            if not len(idx):
+                break
+            q = p[idx] + direction[idx] * s
+            v = self.sample_void(q)
+            hit = v > 0.5
+            depth[idx[hit]] = max(s - self.voxel, 0.0)
+            alive[idx[hit]] = False
+        return depth
+
+
+@dataclasses.dataclass
+class Surface:
+    """A closed triangle mesh around the open space, normals pointing into it."""
+
+    vertices: np.ndarray
+    """(V, 3) float64 [m]."""
+    triangles: np.ndarray
+    """(T, 3) int64, counter-clockwise seen from the open space."""
+    normals: np.ndarray
+    """(V, 3) unit vertex normals into the open space."""
+
+    @property
+    def area(self) -> float:
+        """Surface area [m^2]."""
+        a, b, c = (self.vertices[self.triangles[:, i]] for i in range(3))
+        return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+
+    def triangle_normals(self) -> np.ndarray:
+        """(T, 3) unit triangle normals into the open space."""
+        a, b, c = (self.vertices[self.triangles[:, i]] for i in range(3))
+        n = np.cross(b - a, c - a)
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+    def centroids(self) -> np.ndarray:
+        """(T, 3) triangle centroids [m]."""
+        return self.vertices[self.triangles].mean(axis=1)
+
+
+def build_volume(
+    points: np.ndarray,
+    normals: np.ndarray,
+    floor: FloorModel,
+    params: SurfaceParams,
+    path: str = "scan",
+) -> tuple[Volume, np.ndarray]:
+    """The open-space volume and signed distance field. ``normals`` are re-oriented into the
+    open space; returns the volume and the oriented normals."""
+    v = params.voxel
+    dom_y, dom_x = np.nonzero(floor.domain)
+    dom_xy = floor.raster.xy(dom_y, dom_x)
+    lo_xy = dom_xy.min(axis=0) - 1.5
+    hi_xy = dom_xy.max(axis=0) + 1.5
+    f_dom = floor.height[floor.domain]
+    top = min(floor.top, params.max_height)
+    lo = np.array([*lo_xy, f_dom.min() - 1.0])
+    hi = np.array([*hi_xy, f_dom.max() + top + 1.0])
+    origin = np.floor(lo / v) * v + v / 2
+    shape = tuple(int(n) for n in np.ceil((hi - origin) / v).astype(int) + 1)
+    if np.prod(shape) > 400_000_000:
+        raise TunnelImportError(
+            path, f"open-space grid of {shape} voxels is too large; raise surface.voxel"
+        )
+    nx, ny, nz = shape
+
+    # columns: floor height and open-space domain
+    gx = origin[0] + np.arange(nx) * v
+    gy = origin[1] + np.arange(ny) * v
+    cx, cy = np.meshgrid(gx, gy, indexing="ij")
+    col = np.column_stack([cx.ravel(), cy.ravel()])
+    f_col = floor.height_at(col).reshape(nx, ny)
+    iy, ix = floor.raster.index(col)
+    inside = floor.raster.inside(col)
+    dom_col = (floor.domain[iy, ix] & inside).reshape(nx, ny)
+    foot_col = (floor.footprint[iy, ix] & inside).reshape(nx, ny)
+    roof_col = np.minimum(floor.roof[iy, ix], params.max_height).reshape(nx, ny)
+    z = origin[2] + np.arange(nz) * v
+    h = z[None, None, :] - f_col[:, :, None]  # height above the floor of each voxel
+
+    occ = np.zeros(shape, dtype=bool)
+    ijk = np.floor((points - origin) / v + 0.5).astype(np.int64)
+    ok = ((ijk >= 0) & (ijk < np.array(shape))).all(axis=1)
+    occ[tuple(ijk[ok].T)] = True
+    r = round(params.close_gaps / v)
+    barrier = (
+        ndimage.binary_dilation(occ, ndimage.generate_binary_structure(3, 1), iterations=r)
+        if r
+        else occ
+    )
+    domain = dom_col[:, :, None] & (h > -0.3) & (h < roof_col[:, :, None])
+    free = domain & ~barrier
+    seeds = foot_col[:, :, None] & (h > 1.0) & (h < 2.0) & free
+    if not seeds.any():
+        raise TunnelImportError(path, "no open space found above the floor: not a tunnel scan")
+    cross = ndimage.generate_binary_structure(3, 1)
+    label, _ = ndimage.label(free, cross)
+    keep = np.unique(label[seeds])
+    void = np.isin(label, keep[keep > 0])
+    # pockets reached only through a narrow gap in a wall (a sparse corner, a hole smaller than
+    # the barrier closes) are not open space: open the mask, keep what the seeds reach, and
+    # give the opened cells back only next to that
+    opened = ndimage.binary_opening(void, cross, iterations=2)
+    label, _ = ndimage.label(opened, cross)
+    keep = np.unique(label[seeds & opened])
+    core = np.isin(label, keep[keep > 0])
+    void &= ndimage.binary_dilation(core, cross, iterations=2)
+
+    # normals into the open space
+    smooth_void = ndimage.gaussian_filter(void.astype(np.float32), 1.0)
+    vol = Volume(origin, v, void, np.zeros(shape, dtype=np.float32))
+    d = 2.5 * v  # beyond the barrier around the points
+    ahead = vol.sample_void(points + d * normals, smooth_void)
+    behind = vol.sample_void(points - d * normals, smooth_void)
+    normals = np.where((behind > ahead)[:, None], -normals, normals)
+    confidence = np.clip(np.abs(ahead - behind) / 0.2, 0.0, 1.0)
+
+    # signed distance: tangent-plane blend near the points, the mask's sign elsewhere
+    band_vox = max(int(np.ceil(params.band / v)), 1)
+    near = ndimage.binary_dilation(
+        occ, ndimage.generate_binary_structure(3, 1), iterations=band_vox
+    )
+    sdf = np.where(void, params.band, -params.band).astype(np.float32)
+    idx = np.flatnonzero(near)
+    centres = origin + np.column_stack(np.unravel_index(idx, shape)) * v
+    tree = cKDTree(points)
+    k = min(params.neighbors, len(points))
+    dist, nb = tree.query(centres, k=k, distance_upper_bound=params.band, workers=-1)
+    if k == 1:
+        dist, nb = dist[:, None], nb[:, None]
+    valid = np.isfinite(dist)
+    nb_safe = np.where(valid, nb, 0)
+    w = np.where(valid, np.exp(-((dist / params.kernel) ** 2)), 0.0) * confidence[nb_safe]
+    plane = np.einsum("qkj,qkj->qk", centres[:, None, :] - points[nb_safe], normals[nb_safe])
+    wsum = w.sum(axis=1)
+    has = wsum > 1e-6
+    val = np.where(has, (w * plane).sum(axis=1) / np.maximum(wsum, 1e-12), 0.0)
+    val = np.clip(val, -params.band, params.band)
+    flat = sdf.reshape(-1)
+    flat[idx[has]] = val[has]
+    sdf = ndimage.gaussian_filter(sdf, 0.5)
+    vol.sdf = sdf
+    return vol, normals
+
+
+def extract_surface(
+    vol: Volume,
+    params: SurfaceParams,
+    smoothing: float = 0.0,
+    max_triangles: int | None = None,
+    path: str = "scan",
+) -> Surface:
+    """The closed zero isosurface of ``vol.sdf`` (open3d flying edges), normals into the open
+    space, pieces that do not bound the open space removed, decimated to ``max_triangles``
+    (default ``params.max_triangles``). ``smoothing`` [m] smooths the field first without
+    ever removing rock: the result encloses no more open space than the unsmoothed one."""
+    import open3d as o3d
+
+    sdf = vol.sdf
+    if smoothing > 0:
+        # smoothed, but never less rock than the scan: dents fill, bumps and thin things stay
+        sdf = np.minimum(ndimage.gaussian_filter(sdf, smoothing / vol.voxel), sdf)
+    field = np.pad(sdf, 1, mode="constant", constant_values=-1.0)
+    tmesh = o3d.t.geometry.TriangleMesh.create_isosurfaces(
+        o3d.core.Tensor(np.ascontiguousarray(field.transpose(2, 1, 0))), [0.0]
+    )
+    verts = tmesh.vertex.positions.numpy().astype(np.float64)
+    tris = tmesh.triangle.indices.numpy().astype(np.int64)
+    if len(tris) == 0:
+        raise TunnelImportError(path, "no surface could be reconstructed around the open space")
+    verts = vol.origin + (verts - 1.0) * vol.voxel
+    mesh = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(verts), o3d.utility.Vector3iVector(tris.astype(np.int32))
+    )
+    mesh.remove_duplicated_vertices()
+    mesh.remove_degenerate_triangles()
+    mesh.remove_unreferenced_vertices()
+
+    # orientation: normals must point up the field (into the open space)
+    surf = _surface(mesh)
+    probe = surf.centroids() + 0.5 * vol.voxel * surf.triangle_normals()
+    up = ndimage.map_coordinates(sdf, vol.to_index(probe).T, order=1, mode="nearest")
+    if np.median(up) < 0:
+        mesh.triangles = o3d.utility.Vector3iVector(np.asarray(mesh.triangles)[:, ::-1].copy())
+
+    # keep the pieces that bound the open space (drop blobs around points inside the rock)
+    label, _, _ = (np.asarray(a) for a in mesh.cluster_connected_triangles())
+    surf = _surface(mesh)
+    probe = surf.centroids() + 3.0 * vol.voxel * surf.triangle_normals()
+    open_side = vol.sample_void(probe)
+    share = np.bincount(label, weights=open_side) / np.maximum(np.bincount(label), 1)
+    drop = share[label] < 0.5
+    if drop.all():
+        raise TunnelImportError(path, "no surface bounds the open space")
+    mesh.remove_triangles_by_mask(drop)
+    mesh.remove_unreferenced_vertices()
+
+    limit = params.max_triangles if max_triangles is None else max_triangles
+    if len(mesh.triangles) > limit:
+        mesh = mesh.simplify_quadric_decimation(limit)
+        mesh.remove_degenerate_triangles()
+        mesh.remove_unreferenced_vertices()
+    return _surface(mesh)
+
+
+def _surface(mesh: object) -> Surface:
+    import open3d as o3d
+
+    assert isinstance(mesh, o3d.geometry.TriangleMesh)
+    mesh.compute_vertex_normals()
+    v = np.asarray(mesh.vertices).copy()
+    t = np.asarray(mesh.triangles).astype(np.int64)
+    n = np.asarray(mesh.vertex_normals).copy()
+    return Surface(v, t, n)

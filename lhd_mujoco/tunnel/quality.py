@@ -1,0 +1,425 @@
+"""Quality figures of an imported tunnel, computed on the written MJCF with MuJoCo itself.
+
+* **Fidelity.** From stations along every centre line, a horizontal fan at several heights and
+  an upward fan across the drift; each ray is cast against the collision geometry (walls and
+  floor) and against the scanned surface (the radar mesh). The figure is |d_collision -
+  d_scanned| per ray: median and 95th percentile.
+* **Leaks.** From the same stations, rays in all directions: a ray leaks when it meets no
+  collision geometry within ``leak_tolerance`` beyond the scanned wall (or none at all). The
+  open ends of the scan must be capped: a ray out of each dead end along the drift must hit.
+* **Clearance.** The machine placed along the centre line of every drift wide enough for it
+  (axles on the line, articulated to follow curves, pitched with the floor) must touch no wall;
+  the smallest wall clearance is reported.
+
+Contact bits and names are those of :mod:`lhd_mujoco.model.constants`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from lhd_mujoco.model import constants as C
+from lhd_mujoco.tunnel.params import QualityParams
+from lhd_mujoco.tunnel.topology import Route, RouteGraph
+
+#: Outline of the machine for the ``box`` clearance model [m]: rear frame from the hinge back,
+#: front frame from the hinge forward (bucket lip), width, height; hinge to axles.
+BOX_REAR, BOX_FRONT, BOX_WIDTH, BOX_HEIGHT = 5.6, 5.4, 2.6, 2.45
+AXLE_FRONT, AXLE_REAR, WHEEL_RADIUS = 1.8, 2.0, 0.875
+MAX_ARTICULATION = math.radians(38.0)
+
+
+def _geom_ids(model: mujoco.MjModel, prefix: str) -> np.ndarray:
+    out = []
+    for g in range(model.ngeom):
+        name = model.geom(g).name
+        base = name.rsplit("/", 1)[-1]
+        if base.startswith(prefix):
+            out.append(g)
+    return np.array(out, dtype=np.int64)
+
+
+class RayCaster:
+    """Casts rays against a tunnel's collision geometry and against its scanned surface."""
+
+    def __init__(self, tunnel_xml: str | Path) -> None:
+        self.model = mujoco.MjModel.from_xml_path(str(tunnel_xml))
+        walls = _geom_ids(self.model, C.TUNNEL_WALL_PREFIX)
+        floors = _geom_ids(self.model, C.TUNNEL_FLOOR_PREFIX)
+        self.collision = np.concatenate([walls, floors])
+        self.model.geom_rgba[self.collision, 3] = 1.0  # rays skip alpha-0 geoms
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, self.data)
+        self.groups_coll = np.zeros(6, np.uint8)
+        self.groups_coll[C.TUNNEL_COLLISION_GROUP] = 1
+        self.groups_scan = np.zeros(6, np.uint8)
+        self.groups_scan[C.RADAR_GEOM_GROUP] = 1
+
+    def cast(
+        self, origin: np.ndarray, dirs: np.ndarray, scan: bool, cutoff: float = 100.0
+    ) -> np.ndarray:
+        """Distances [m] along unit ``dirs`` (K, 3) from ``origin`` (3,), NaN where nothing."""
+        n = len(dirs)
+        dist = np.zeros(n)
+        gid = np.zeros(n, np.int32)
+        mujoco.mj_multiRay(
+            self.model,
+            self.data,
+            np.asarray(origin, np.float64),
+            np.ascontiguousarray(dirs, np.float64).ravel(),
+            self.groups_scan if scan else self.groups_coll,
+            1,
+            -1,
+            gid,
+            dist,
+            None,
+            n,
+            cutoff,
+        )
+        return np.where(dist >= 0, dist, np.nan)
+
+
+def stations(graph: RouteGraph, spacing: float) -> list[tuple[np.ndarray, np.ndarray, int]]:
+    """(floor point (3,), plan tangent (2,), edge id) every ``spacing`` [m] along each edge."""
+    out = []
+    for e in graph.edges.values():
+        r = Route(e.polyline, e.widths, [e.a, e.b], [0.0, 0.0])
+        for s in r.sample(spacing):
+            p, heading = r.point_at(float(s))
+            out.append((p, np.array([math.cos(heading), math.sin(heading)]), e.id))
+    return out
+
+
+def _fan(tangent: np.ndarray, n: int) -> np.ndarray:
+    a = np.linspace(0.0, 2 * math.pi, n, endpoint=False) + math.atan2(tangent[1], tangent[0])
+    return np.column_stack([np.cos(a), np.sin(a), np.zeros(n)])
+
+
+def _up_fan(tangent: np.ndarray, n: int) -> np.ndarray:
+    lat = np.array([-tangent[1], tangent[0], 0.0])
+    a = np.linspace(math.radians(15), math.radians(165), n)
+    return np.cos(a)[:, None] * lat[None, :] + np.sin(a)[:, None] * np.array([0.0, 0.0, 1.0])
+
+
+def _sphere(n: int) -> np.ndarray:
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    r = np.sqrt(1 - z * z)
+    phi = math.pi * (3 - math.sqrt(5)) * i
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def fidelity_and_leaks(
+    tunnel_xml: str | Path, graph: RouteGraph, params: QualityParams
+) -> dict[str, Any]:
+    """The fidelity and leak figures (see the module docstring)."""
+    caster = RayCaster(tunnel_xml)
+    errors: list[np.ndarray] = []
+    worst_fid: list[tuple[float, list[float], list[float], float, float]] = []
+    n_leak = n_escape = n_rays_leak = 0
+    worst: list[dict[str, Any]] = []
+    sphere = _sphere(64)
+    for p, tangent, eid in stations(graph, params.station_spacing):
+        for h in params.fan_heights:
+            o = p + np.array([0.0, 0.0, h])
+            dirs = _fan(tangent, params.fan_rays)
+            if h == params.fan_heights[len(params.fan_heights) // 2]:
+                dirs = np.vstack([dirs, _up_fan(tangent, params.up_rays)])
+            ds, dc = caster.cast(o, dirs, True), caster.cast(o, dirs, False)
+            ok = np.isfinite(ds) & np.isfinite(dc)
+            err_here = np.abs(dc[ok] - ds[ok])
+            errors.append(err_here)
+            if len(err_here):
+                k = int(np.argmax(err_here))
+                j = np.flatnonzero(ok)[k]
+                worst_fid.append(
+                    (
+                        float(err_here[k]),
+                        np.round(o, 2).tolist(),
+                        np.round(dirs[j], 3).tolist(),
+                        float(ds[j]),
+                        float(dc[j]),
+                    )
+                )
+                worst_fid = sorted(worst_fid, reverse=True)[:5]
+        o = p + np.array([0.0, 0.0, 1.5])
+        ds, dc = caster.cast(o, sphere, True), caster.cast(o, sphere, False)
+        n_rays_leak += len(sphere)
+        escape = ~np.isfinite(ds)
+        leak = ~escape & (~np.isfinite(dc) | (dc > ds + params.leak_tolerance))
+        n_escape += int(escape.sum())
+        n_leak += int(leak.sum())
+        for k in np.flatnonzero(leak | escape)[: max(0, 5 - len(worst))]:
+            worst.append(
+                {
+                    "edge": eid,
+                    "origin": np.round(o, 2).tolist(),
+                    "direction": np.round(sphere[k], 3).tolist(),
+                    "scanned": None if escape[k] else round(float(ds[k]), 3),
+                    "collision": None if not np.isfinite(dc[k]) else round(float(dc[k]), 3),
+                }
+            )
+    err = np.concatenate(errors) if errors else np.zeros(0)
+    # the ends: a ray out along the drift from each dead end must meet the rock
+    ends = graph.ends()
+    capped = 0
+    end_rows = []
+    for nid in ends:
+        node = graph.nodes[nid]
+        e = next(e for e in graph.edges.values() if nid in (e.a, e.b))
+        poly = e.polyline if e.b == nid else e.polyline[::-1]
+        d = poly[-1, :2] - poly[max(len(poly) - 5, 0), :2]
+        d = d / max(np.linalg.norm(d), 1e-9)
+        o = np.asarray(node.xyz) + np.array([0.0, 0.0, 1.5])
+        dirs = np.array([[d[0], d[1], 0.0]])
+        ds, dc = caster.cast(o, dirs, True)[0], caster.cast(o, dirs, False)[0]
+        ok = bool(np.isfinite(dc) and (not np.isfinite(ds) or dc <= ds + params.leak_tolerance))
+        capped += ok
+        end_rows.append(
+            {
+                "node": nid,
+                "capped_by_importer": node.capped,
+                "closed": ok,
+                "scanned": None if not np.isfinite(ds) else round(float(ds), 3),
+                "collision": None if not np.isfinite(dc) else round(float(dc), 3),
+            }
+        )
+    med = float(np.median(err)) if len(err) else float("nan")
+    p95 = float(np.percentile(err, 95)) if len(err) else float("nan")
+    return {
+        "fidelity": {
+            "rays": len(err),
+            "median": round(med, 4),
+            "p95": round(p95, 4),
+            "max": round(float(err.max()), 4) if len(err) else None,
+            "limit_median": params.fidelity_median,
+            "limit_p95": params.fidelity_p95,
+            "pass": bool(
+                len(err) > 0 and med <= params.fidelity_median and p95 <= params.fidelity_p95
+            ),
+            "worst": [
+                {
+                    "error": round(e, 3),
+                    "origin": o,
+                    "direction": d,
+                    "scanned": round(a, 3),
+                    "collision": round(b, 3),
+                }
+                for e, o, d, a, b in worst_fid
+            ],
+        },
+        "leaks": {
+            "rays": n_rays_leak,
+            "leaking": n_leak,
+            "escaping_scanned_surface": n_escape,
+            "tolerance": params.leak_tolerance,
+            "ends": len(ends),
+            "ends_closed": int(capped),
+            "end_detail": end_rows,
+            "examples": worst,
+            "pass": bool(n_leak == 0 and n_escape == 0 and capped == len(ends)),
+        },
+    }
+
+
+# --- clearance -------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Placement:
+    """The machine on a route: hinge point and the frames' yaw and pitch [rad]."""
+
+    hinge: np.ndarray
+    yaw_rear: float
+    yaw_front: float
+    pitch: float
+
+    @property
+    def articulation(self) -> float:
+        return float((self.yaw_front - self.yaw_rear + math.pi) % (2 * math.pi) - math.pi)
+
+
+def place(route: Route, s: float, floor_z: Any) -> Placement:
+    """Hinge at ``s`` [m] on the route, both axles on the centre line (how an articulated
+    machine tracks a path), pitched with the floor. ``floor_z(xy) -> z``."""
+    hinge = route.point_at(s)[0]
+    rear = route.point_at(s - AXLE_REAR)[0]
+    front = route.point_at(s + AXLE_FRONT)[0]
+    zh, zr = (float(v) for v in floor_z(np.array([hinge[:2], rear[:2]])))
+    hinge = np.array([hinge[0], hinge[1], zh])
+    yaw_r = math.atan2(hinge[1] - rear[1], hinge[0] - rear[0])
+    yaw_f = math.atan2(front[1] - hinge[1], front[0] - hinge[0])
+    run = max(math.hypot(hinge[0] - rear[0], hinge[1] - rear[1]), 1e-6)
+    pitch = -math.atan2(zh - zr, run)
+    return Placement(hinge, yaw_r, yaw_f, pitch)
+
+
+def _quat(yaw: float, pitch: float) -> np.ndarray:
+    qy = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+    qp = np.array([math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0])
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, qy, qp)
+    return out
+
+
+class _Vehicle:
+    """The machine in a scene with the tunnel, moved kinematically between placements."""
+
+    def __init__(self, tunnel_xml: str | Path, kind: str, margin: float) -> None:
+        self.kind = kind
+        if kind == "lhd":
+            from lhd_mujoco.model.scene import ContactClassifier, Pose, build_scene
+
+            self.model = build_scene(str(tunnel_xml), Pose(0.0, 0.0, 0.0))
+            self.classifier = ContactClassifier(self.model)
+            self.root = self.model.joint(C.ROOT_JOINT).qposadr[0]
+            self.artic = self.model.joint(C.ARTICULATION_JOINT).qposadr[0]
+            self.lhd_geoms = np.flatnonzero(self.classifier.is_lhd)
+        else:
+            self.model = _box_scene(tunnel_xml)
+            body = self.model.body("clearance_rear").id
+            self.mocap_rear = self.model.body_mocapid[body]
+            self.mocap_front = self.model.body_mocapid[self.model.body("clearance_front").id]
+            self.lhd_geoms = np.array(
+                [self.model.geom("clearance_rear").id, self.model.geom("clearance_front").id]
+            )
+        self.model.geom_margin[self.lhd_geoms] = margin
+        ng = self.model.ngeom
+        self.is_wall = np.zeros(ng, bool)
+        self.is_wall[_geom_ids(self.model, C.TUNNEL_WALL_PREFIX)] = True
+        self.is_floor = np.zeros(ng, bool)
+        self.is_floor[_geom_ids(self.model, C.TUNNEL_FLOOR_PREFIX)] = True
+        self.is_lhd = np.zeros(ng, bool)
+        self.is_lhd[self.lhd_geoms] = True
+        self.is_tyre = np.zeros(ng, bool)
+        for name in C.TYRE_GEOMS if kind == "lhd" else ():
+            self.is_tyre[self.model.geom(name).id] = True
+        self.data = mujoco.MjData(self.model)
+
+    def clearance(self, pl: Placement) -> tuple[float, str]:
+        """Smallest distance [m] from the machine to a wall (negative: touching), capped at the
+        margin, and the wall geom nearest."""
+        m, d = self.model, self.data
+        if self.kind == "lhd":
+            d.qpos[:] = m.qpos0
+            d.qpos[self.root : self.root + 3] = pl.hinge + np.array([0.0, 0.0, WHEEL_RADIUS])
+            d.qpos[self.root + 3 : self.root + 7] = _quat(pl.yaw_rear, pl.pitch)
+            d.qpos[self.artic] = pl.articulation
+        else:
+            lift = np.array([0.0, 0.0, 0.0])
+            d.mocap_pos[self.mocap_rear] = pl.hinge + lift
+            d.mocap_quat[self.mocap_rear] = _quat(pl.yaw_rear, pl.pitch)
+            d.mocap_pos[self.mocap_front] = pl.hinge + lift
+            d.mocap_quat[self.mocap_front] = _quat(pl.yaw_front, pl.pitch)
+        mujoco.mj_fwdPosition(m, d)
+        best, name = float(m.geom_margin[self.lhd_geoms].max()), ""
+        for i in range(d.ncon):
+            g1, g2 = (int(g) for g in d.contact.geom[i])
+            if self.is_lhd[g2]:
+                g1, g2 = g2, g1
+            if not self.is_lhd[g1]:
+                continue
+            # any wall, or the floor under anything but a tyre, is an obstacle
+            hit = self.is_wall[g2] or (self.is_floor[g2] and not self.is_tyre[g1])
+            if hit and d.contact.dist[i] < best:
+                best = float(d.contact.dist[i])
+                name = f"{m.geom(g1).name} / {m.geom(g2).name}"
+        return best, name
+
+
+def _box_scene(tunnel_xml: str | Path) -> mujoco.MjModel:
+    spec = mujoco.MjSpec()
+    frame = spec.worldbody.add_frame()
+    spec.attach(mujoco.MjSpec.from_file(str(tunnel_xml)), frame=frame, prefix="")
+    for name, x0, x1 in (("clearance_rear", -BOX_REAR, 0.0), ("clearance_front", 0.0, BOX_FRONT)):
+        body = spec.worldbody.add_body(name=name, mocap=True)
+        g = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX)
+        g.size = [(x1 - x0) / 2, BOX_WIDTH / 2, (BOX_HEIGHT - 0.15) / 2]
+        g.pos = [(x0 + x1) / 2, 0.0, 0.15 + (BOX_HEIGHT - 0.15) / 2]
+        g.contype, g.conaffinity = C.LHD_CONTYPE, C.LHD_CONAFFINITY
+    return spec.compile()
+
+
+def clearance(
+    tunnel_xml: str | Path, graph: RouteGraph, floor_z: Any, params: QualityParams
+) -> dict[str, Any]:
+    """The clearance figure: the machine along every drift it fits."""
+    kind, note = params.vehicle, None
+    try:
+        vehicle = _Vehicle(tunnel_xml, kind, params.clearance_margin)
+    except Exception as e:  # the LHD model is another module's: fall back, say why
+        if kind != "lhd":
+            raise
+        kind, note = "box", f"LHD model unavailable ({type(e).__name__}: {e}); used the box outline"
+        vehicle = _Vehicle(tunnel_xml, kind, params.clearance_margin)
+    need = BOX_WIDTH + 2 * params.clearance_margin
+    rows, placements, touching, worst = [], 0, 0, params.clearance_margin
+    examples: list[dict[str, Any]] = []
+    for e in graph.edges.values():
+        route = Route(e.polyline, e.widths, [e.a, e.b], [0.0, 0.0])
+        lo, hi = BOX_REAR, route.length - BOX_FRONT
+        row: dict[str, Any] = {
+            "edge": e.id,
+            "length": round(route.length, 2),
+            "min_width": round(float(np.min(e.widths)), 3),
+        }
+        if hi < lo:
+            row["checked"] = False
+            row["reason"] = "shorter than the machine"
+            rows.append(row)
+            continue
+        s_all = np.arange(lo, hi + 1e-9, params.clearance_spacing)
+        fits = [
+            s
+            for s in s_all
+            if min(route.width_at(s + x) for x in np.linspace(-BOX_REAR, BOX_FRONT, 12)) >= need
+        ]
+        row["placements"] = len(fits)
+        row["skipped_narrow"] = len(s_all) - len(fits)
+        n_touch, e_min = 0, params.clearance_margin
+        for s in fits:
+            pl = place(route, float(s), floor_z)
+            if abs(pl.articulation) > MAX_ARTICULATION:
+                row["skipped_sharp"] = row.get("skipped_sharp", 0) + 1
+                continue
+            c, wall = vehicle.clearance(pl)
+            placements += 1
+            e_min = min(e_min, c)
+            if c < 0:
+                n_touch += 1
+                if len(examples) < 5:
+                    examples.append(
+                        {
+                            "edge": e.id,
+                            "s": round(float(s), 2),
+                            "hinge": np.round(pl.hinge, 2).tolist(),
+                            "geoms": wall,
+                            "depth": round(-c, 3),
+                        }
+                    )
+        row["checked"] = bool(fits)
+        row["touching"] = n_touch
+        row["min_clearance"] = round(e_min, 3)
+        touching += n_touch
+        worst = min(worst, e_min)
+        rows.append(row)
+    out: dict[str, Any] = {
+        "vehicle": kind,
+        "width_needed": round(need, 3),
+        "placements": placements,
+        "touching": touching,
+        "min_clearance": round(worst, 3),
+        "clearance_cap": params.clearance_margin,
+        "drifts": rows,
+        "examples": examples,
+        "pass": bool(placements > 0 and touching == 0),
+    }
+    if note:
+        out["note"] = note
+    return out

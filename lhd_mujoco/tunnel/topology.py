@@ -1,0 +1,636 @@
+"""The route graph: drivable centre lines, junctions, dead ends and widths.
+
+``route.json`` beside each tunnel holds it; :meth:`RouteGraph.load` reads it. A scenario names
+its start, mid and goal points by node or by distance along a route::
+
+    graph = RouteGraph.load("meshes/intersection/route.json")
+    start = graph.nearest_node([8.0, 0.0])            # a node near a plan point
+    goal = graph.nearest_node([40.0, -22.0], kind="end")
+    route = graph.path(start, goal)                    # shortest by length
+    xyz, heading = route.point_at(6.0)                 # 6 m along the route from the start
+    xyz, heading = route.point_at(-4.0)                # 4 m before the goal
+    junction_s = route.node_distances[1]               # where the route crosses its junction
+
+Coordinates are the tunnel's world frame (metres, z up); ``xyz`` are floor-level points on the
+centre line, ``heading`` the direction of travel in the plan (atan2, radians).
+
+The graph is extracted from the drivable footprint: opened (so notches do not branch), thinned
+to a one-cell skeleton, traced into edges between junctions and ends, pruned of side openings
+shallower than ``min_branch_length`` (refuge bays, niches), junctions closer than
+``merge_junctions`` merged, centre lines smoothed and resampled, and widths measured wall to wall
+at ``width_height`` above the floor.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+import numpy as np
+from scipy import ndimage
+
+from lhd_mujoco.tunnel.errors import TunnelImportError
+from lhd_mujoco.tunnel.grid import Raster, disk, fill_small_holes, remove_small
+
+ROUTE_FORMAT = "lhd_mujoco.route_graph"
+ROUTE_VERSION = 1
+
+
+# --- the graph -------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Node:
+    """A junction or a dead end."""
+
+    id: int
+    xyz: tuple[float, float, float]
+    """Floor-level point on the centre line [m]."""
+    kind: str
+    """``"junction"`` (three or more edges) or ``"end"`` (one edge)."""
+    width: float
+    """Junction: diameter of the largest circle that fits the open floor there; end: the
+    drift's width at the end [m]."""
+    capped: bool = False
+    """End only: the scan stopped here in mid-drift and the importer capped the tunnel."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Edge:
+    """A drift between two nodes."""
+
+    id: int
+    a: int
+    b: int
+    polyline: np.ndarray
+    """(N, 3) floor-level centre-line points from node ``a`` to node ``b`` [m]."""
+    widths: np.ndarray
+    """(N,) wall-to-wall width at each polyline point [m]."""
+
+    @property
+    def length(self) -> float:
+        """Length of the centre line [m]."""
+        return float(np.linalg.norm(np.diff(self.polyline, axis=0), axis=1).sum())
+
+
+class Route:
+    """A path through the graph: one polyline with its distances, nodes and widths."""
+
+    def __init__(
+        self,
+        polyline: np.ndarray,
+        widths: np.ndarray,
+        nodes: Sequence[int],
+        node_distances: Sequence[float],
+    ) -> None:
+        self.polyline = np.asarray(polyline, dtype=np.float64)
+        self.widths = np.asarray(widths, dtype=np.float64)
+        self.nodes = list(nodes)
+        self.node_distances = [float(d) for d in node_distances]
+        seg = np.linalg.norm(np.diff(self.polyline[:, :2], axis=0), axis=1)
+        self._s = np.concatenate([[0.0], np.cumsum(seg)])
+
+    @property
+    def length(self) -> float:
+        """Plan length of the route [m]."""
+        return float(self._s[-1])
+
+    @property
+    def s(self) -> np.ndarray:
+        """Distance along the route of each polyline point [m]."""
+        return self._s.copy()
+
+    def _clamp(self, s: float) -> float:
+        if s < 0:
+            s += self.length  # negative: measured back from the end
+        return float(np.clip(s, 0.0, self.length))
+
+    def point_at(self, s: float) -> tuple[np.ndarray, float]:
+        """Floor-level centre-line point (3,) [m] and heading [rad] at distance ``s`` [m]
+        along the route (negative ``s`` counts back from the end; clamped to the route)."""
+        s = self._clamp(s)
+        p = np.array([np.interp(s, self._s, self.polyline[:, i]) for i in range(3)])
+        return p, self.heading_at(s)
+
+    def heading_at(self, s: float) -> float:
+        """Direction of travel [rad] (atan2 in the plan) at distance ``s`` [m], over +-1 m."""
+        s = self._clamp(s)
+        a = np.array([np.interp(max(s - 1.0, 0.0), self._s, self.polyline[:, i]) for i in (0, 1)])
+        b = np.array(
+            [np.interp(min(s + 1.0, self.length), self._s, self.polyline[:, i]) for i in (0, 1)]
+        )
+        d = b - a
+        return float(math.atan2(d[1], d[0]))
+
+    def width_at(self, s: float) -> float:
+        """Wall-to-wall width [m] at distance ``s`` [m]."""
+        return float(np.interp(self._clamp(s), self._s, self.widths))
+
+    def project(self, xy: Sequence[float]) -> float:
+        """Distance along the route [m] of the route point closest to plan point ``xy``."""
+        q = np.asarray(xy, dtype=np.float64)[:2]
+        a, b = self.polyline[:-1, :2], self.polyline[1:, :2]
+        d = b - a
+        den = np.maximum((d * d).sum(axis=1), 1e-12)
+        t = np.clip(((q - a) * d).sum(axis=1) / den, 0.0, 1.0)
+        dist = np.linalg.norm(a + t[:, None] * d - q, axis=1)
+        i = int(np.argmin(dist))
+        return float(self._s[i] + t[i] * np.sqrt(den[i]))
+
+    def sample(self, spacing: float) -> np.ndarray:
+        """Distances [m] from 0 to the length, every ``spacing`` [m] (both ends included)."""
+        n = max(math.ceil(self.length / spacing), 1)
+        return np.linspace(0.0, self.length, n + 1)
+
+
+class RouteGraph:
+    """Drifts (edges) between junctions and dead ends (nodes)."""
+
+    def __init__(self, nodes: Sequence[Node], edges: Sequence[Edge]) -> None:
+        self.nodes: dict[int, Node] = {n.id: n for n in nodes}
+        self.edges: dict[int, Edge] = {e.id: e for e in edges}
+        self._g = nx.MultiGraph()
+        self._g.add_nodes_from(self.nodes)
+        for e in self.edges.values():
+            self._g.add_edge(e.a, e.b, key=e.id, length=e.length)
+
+    # -- queries ---------------------------------------------------------------------------
+
+    def junctions(self) -> list[int]:
+        """Ids of the junction nodes."""
+        return [n.id for n in self.nodes.values() if n.kind == "junction"]
+
+    def ends(self) -> list[int]:
+        """Ids of the dead-end nodes."""
+        return [n.id for n in self.nodes.values() if n.kind == "end"]
+
+    def nearest_node(self, xy: Sequence[float], kind: str | None = None) -> int:
+        """Id of the node nearest (in the plan) to ``xy``, of ``kind`` if given."""
+        cands = [n for n in self.nodes.values() if kind is None or n.kind == kind]
+        if not cands:
+            raise ValueError(f"the route graph has no {kind or ''} node".replace("  ", " "))
+        q = np.asarray(xy, dtype=np.float64)[:2]
+        return min(cands, key=lambda n: float(np.hypot(*(np.asarray(n.xyz[:2]) - q)))).id
+
+    def degree(self, node: int) -> int:
+        """Number of edges at a node."""
+        return int(self._g.degree(node))
+
+    def path(self, a: int, b: int) -> Route:
+        """The shortest route (by length) from node ``a`` to node ``b``."""
+        if a not in self.nodes or b not in self.nodes:
+            raise KeyError(f"no node {a if a not in self.nodes else b} in the route graph")
+        try:
+            seq = nx.shortest_path(self._g, a, b, weight="length")
+        except nx.NetworkXNoPath:
+            raise ValueError(f"nodes {a} and {b} are not connected") from None
+        if len(seq) == 1:
+            p = np.asarray(self.nodes[a].xyz, dtype=np.float64)[None, :]
+            return Route(np.vstack([p, p]), np.full(2, self.nodes[a].width), [a], [0.0])
+        pts, widths, dists = [], [], [0.0]
+        for u, v in itertools.pairwise(seq):
+            key = min(self._g[u][v], key=lambda k: self._g[u][v][k]["length"])
+            e = self.edges[key]
+            poly, w = (e.polyline, e.widths) if e.a == u else (e.polyline[::-1], e.widths[::-1])
+            if pts:
+                poly, w = poly[1:], w[1:]
+            pts.append(poly)
+            widths.append(w)
+        polyline = np.concatenate(pts)
+        route = Route(polyline, np.concatenate(widths), seq, [0.0])
+        acc = 0.0
+        for u, v in itertools.pairwise(seq):
+            key = min(self._g[u][v], key=lambda k: self._g[u][v][k]["length"])
+            acc += _plan_length(self.edges[key].polyline)
+            dists.append(acc)
+        route.node_distances = [float(d) for d in dists]
+        return route
+
+    def route_through(self, nodes: Sequence[int]) -> Route:
+        """The route visiting ``nodes`` in order (shortest between consecutive ones)."""
+        parts = [self.path(a, b) for a, b in itertools.pairwise(nodes)]
+        if not parts:
+            raise ValueError("a route needs at least two nodes")
+        pts = [parts[0].polyline] + [p.polyline[1:] for p in parts[1:]]
+        ws = [parts[0].widths] + [p.widths[1:] for p in parts[1:]]
+        seq, dist, acc = [parts[0].nodes[0]], [0.0], 0.0
+        for p in parts:
+            seq += p.nodes[1:]
+            dist += [acc + d for d in p.node_distances[1:]]
+            acc += p.length
+        return Route(np.concatenate(pts), np.concatenate(ws), seq, dist)
+
+    # -- files -----------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": ROUTE_FORMAT,
+            "version": ROUTE_VERSION,
+            "frame": "tunnel world frame: metres, z up; points are floor level on the centre line",
+            "nodes": [
+                {
+                    "id": n.id,
+                    "xyz": [round(float(c), 4) for c in n.xyz],
+                    "kind": n.kind,
+                    "width": round(float(n.width), 4),
+                    "capped": bool(n.capped),
+                }
+                for n in sorted(self.nodes.values(), key=lambda n: n.id)
+            ],
+            "edges": [
+                {
+                    "id": e.id,
+                    "a": e.a,
+                    "b": e.b,
+                    "length": round(e.length, 4),
+                    "polyline": np.round(e.polyline, 4).tolist(),
+                    "widths": np.round(e.widths, 4).tolist(),
+                }
+                for e in sorted(self.edges.values(), key=lambda e: e.id)
+            ],
+        }
+
+    def save(self, path: str | Path) -> None:
+        """Write ``route.json``."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "route graph") -> RouteGraph:
+        if data.get("format") != ROUTE_FORMAT:
+            raise TunnelImportError(where, f"not a route graph (format {data.get('format')!r})")
+        if data.get("version") != ROUTE_VERSION:
+            raise TunnelImportError(where, f"route graph version {data.get('version')} unsupported")
+        try:
+            nodes = [
+                Node(
+                    int(n["id"]),
+                    tuple(float(c) for c in n["xyz"]),
+                    str(n["kind"]),
+                    float(n["width"]),
+                    bool(n.get("capped", False)),
+                )
+                for n in data["nodes"]
+            ]
+            edges = [
+                Edge(
+                    int(e["id"]),
+                    int(e["a"]),
+                    int(e["b"]),
+                    np.asarray(e["polyline"], dtype=np.float64).reshape(-1, 3),
+                    np.asarray(e["widths"], dtype=np.float64),
+                )
+                for e in data["edges"]
+            ]
+        except (KeyError, TypeError, ValueError) as err:
+            raise TunnelImportError(where, f"malformed route graph ({err})") from None
+        return cls(nodes, edges)
+
+    @classmethod
+    def load(cls, path: str | Path) -> RouteGraph:
+        """Read ``route.json``."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise TunnelImportError(path, "no such file") from None
+        except json.JSONDecodeError as e:
+            raise TunnelImportError(path, f"not valid JSON ({e})") from None
+        return cls.from_dict(data, str(path))
+
+    def summary(self) -> str:
+        """One line: node and edge counts, total length."""
+        total = sum(e.length for e in self.edges.values())
+        return (
+            f"{len(self.junctions())} junction(s), {len(self.ends())} end(s), "
+            f"{len(self.edges)} drift(s), {total:.1f} m of centre line"
+        )
+
+
+def _plan_length(poly: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(poly[:, :2], axis=0), axis=1).sum())
+
+
+# --- extraction ------------------------------------------------------------------------------
+
+
+def thin(mask: np.ndarray) -> np.ndarray:
+    """Zhang-Suen thinning of a boolean image to a one-pixel-wide 8-connected skeleton."""
+    img = np.pad(mask.astype(np.uint8), 1)
+    changed = True
+    while changed:
+        changed = False
+        for step in (0, 1):
+            p = img
+            p2, p3, p4 = p[:-2, 1:-1], p[:-2, 2:], p[1:-1, 2:]
+            p5, p6, p7 = p[2:, 2:], p[2:, 1:-1], p[2:, :-2]
+            p8, p9 = p[1:-1, :-2], p[:-2, :-2]
+            nb = [p2, p3, p4, p5, p6, p7, p8, p9]
+            b = sum(x.astype(np.int32) for x in nb)
+            seq = [*nb, p2]
+            a = sum(((seq[i] == 0) & (seq[i + 1] == 1)).astype(np.int32) for i in range(8))
+            if step == 0:
+                c1, c2 = p2 * p4 * p6, p4 * p6 * p8
+            else:
+                c1, c2 = p2 * p4 * p8, p2 * p6 * p8
+            rm = (p[1:-1, 1:-1] == 1) & (b >= 2) & (b <= 6) & (a == 1) & (c1 == 0) & (c2 == 0)
+            if rm.any():
+                changed = True
+                img = img.copy()
+                img[1:-1, 1:-1][rm] = 0
+    return img[1:-1, 1:-1].astype(bool)
+
+
+_OFFS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+
+
+def _neighbours(skel: np.ndarray) -> dict[tuple[int, int], list[tuple[int, int]]]:
+    ys, xs = np.nonzero(skel)
+    on = set(zip(ys.tolist(), xs.tolist(), strict=True))
+    return {(y, x): [(y + dy, x + dx) for dy, dx in _OFFS if (y + dy, x + dx) in on] for y, x in on}
+
+
+@dataclasses.dataclass
+class _RawEdge:
+    a: int
+    b: int
+    pixels: list[tuple[int, int]]
+
+
+def _trace(skel: np.ndarray) -> tuple[dict[int, tuple[float, float]], list[_RawEdge]]:
+    """Nodes (pixel clusters of degree != 2, as (row, col) centres) and pixel-chain edges."""
+    nbr = _neighbours(skel)
+    special = {p for p, n in nbr.items() if len(n) != 2}
+    # junction pixels that touch form one node
+    node_of: dict[tuple[int, int], int] = {}
+    nodes: dict[int, tuple[float, float]] = {}
+    for p in sorted(special):
+        if p in node_of:
+            continue
+        nid = len(nodes)
+        stack, members = [p], []
+        node_of[p] = nid
+        while stack:
+            q = stack.pop()
+            members.append(q)
+            for r in nbr[q]:
+                if r in special and r not in node_of:
+                    node_of[r] = nid
+                    stack.append(r)
+        nodes[nid] = (
+            float(np.mean([m[0] for m in members])),
+            float(np.mean([m[1] for m in members])),
+        )
+    edges: list[_RawEdge] = []
+    seen: set[tuple[tuple[int, int], tuple[int, int]]] = set()
+    for p in sorted(special):
+        for q in nbr[p]:
+            if q in special:
+                if node_of[q] != node_of[p] and (p, q) not in seen:
+                    seen.add((p, q))
+                    seen.add((q, p))
+                    edges.append(_RawEdge(node_of[p], node_of[q], [p, q]))
+                continue
+            if (p, q) in seen:
+                continue
+            chain, prev, cur = [p, q], p, q
+            while cur not in special:
+                nxt = [r for r in nbr[cur] if r != prev and r not in chain[-3:]]
+                if not nxt:
+                    break
+                prev, cur = cur, nxt[0]
+                chain.append(cur)
+            seen.add((p, q))
+            if cur in special:
+                seen.add((cur, chain[-2]))
+                edges.append(_RawEdge(node_of[p], node_of[cur], chain))
+    # loops without any special pixel are ignored (a ring drift around a pillar with no exit)
+    return nodes, edges
+
+
+@dataclasses.dataclass
+class Skeleton:
+    """The centre-line graph in raster terms, before widths are measured."""
+
+    raster: Raster
+    dist: np.ndarray
+    """(ny, nx) distance [m] from each open cell to the nearest wall."""
+    nodes: dict[int, np.ndarray]
+    """Node id -> plan point (2,) [m]."""
+    edges: list[tuple[int, int, np.ndarray]]
+    """(a, b, plan polyline (N, 2) [m])."""
+
+
+def extract_skeleton(
+    footprint: np.ndarray,
+    raster: Raster,
+    opening: float,
+    min_branch_length: float,
+    merge_junctions: float,
+    smooth: float,
+    spacing: float,
+    path: str = "scan",
+) -> Skeleton:
+    """Centre lines of the footprint as a graph (plan coordinates)."""
+    cell = raster.cell
+    free = ndimage.binary_opening(footprint, disk(opening / cell))
+    free = remove_small(free, int(5.0 / cell**2))
+    free = fill_small_holes(free, int(2.0 / cell**2))
+    if not free.any():
+        raise TunnelImportError(path, "the drivable floor is too narrow for any route")
+    dist = ndimage.distance_transform_edt(free) * cell
+    skel = thin(free)
+    nodes_rc, raw = _trace(skel)
+    g = nx.MultiGraph()
+    for nid, rc in nodes_rc.items():
+        g.add_node(nid, rc=np.array(rc))
+    for i, e in enumerate(raw):
+        g.add_edge(e.a, e.b, key=i, pix=np.array(e.pixels, dtype=np.float64))
+    if g.number_of_edges() == 0:
+        raise TunnelImportError(path, "no centre line found in the drivable floor")
+
+    def pix_len(pix: np.ndarray) -> float:
+        return float(np.linalg.norm(np.diff(pix, axis=0), axis=1).sum() * cell)
+
+    def dist_at(rc: np.ndarray) -> float:
+        r, c = round(rc[0]), round(rc[1])
+        r = min(max(r, 0), dist.shape[0] - 1)
+        c = min(max(c, 0), dist.shape[1] - 1)
+        return float(dist[r, c])
+
+    # prune side openings too shallow to be drifts, then merge close junctions, until stable
+    for _ in range(50):
+        changed = False
+        for u, v, k, d in list(g.edges(keys=True, data=True)):
+            if not g.has_edge(u, v, k) or u == v:
+                continue
+            du, dv = g.degree(u), g.degree(v)
+            if (du == 1) == (dv == 1):
+                continue  # not a spur (an isolated drift keeps both ends)
+            end, junc = (u, v) if du == 1 else (v, u)
+            depth = pix_len(d["pix"]) + dist_at(g.nodes[end]["rc"]) - dist_at(g.nodes[junc]["rc"])
+            if depth < min_branch_length:
+                g.remove_edge(u, v, k)
+                g.remove_node(end)
+                changed = True
+        for u, v, k, d in list(g.edges(keys=True, data=True)):
+            if not g.has_edge(u, v, k) or u == v:
+                continue
+            if g.degree(u) > 2 and g.degree(v) > 2 and pix_len(d["pix"]) < merge_junctions:
+                _contract(g, u, v, k)
+                changed = True
+                break
+        changed |= _merge_degree_two(g)
+        g.remove_edges_from([(u, v, k) for u, v, k in g.edges(keys=True) if u == v])
+        if not changed:
+            break
+    g.remove_nodes_from([n for n in list(g.nodes) if g.degree(n) == 0])
+    # one network: the connected part with the most centre line (islands cannot be reached)
+    parts = list(nx.connected_components(g))
+    if len(parts) > 1:
+        size = [sum(pix_len(d["pix"]) for _, _, d in g.subgraph(p).edges(data=True)) for p in parts]
+        keep = parts[int(np.argmax(size))]
+        g.remove_nodes_from([n for n in list(g.nodes) if n not in keep])
+    if g.number_of_edges() == 0:
+        raise TunnelImportError(path, "no centre line found in the drivable floor")
+
+    nodes = {
+        n: raster.xy(np.array([g.nodes[n]["rc"][0]]), np.array([g.nodes[n]["rc"][1]]))[0]
+        for n in g.nodes
+    }
+    edges = []
+    for u, v, _k, d in g.edges(keys=True, data=True):
+        pix = d["pix"]
+        xy = raster.xy(pix[:, 0], pix[:, 1])
+        # chains are traced from u or v: orient from u to v
+        if np.linalg.norm(xy[0] - nodes[u]) > np.linalg.norm(xy[-1] - nodes[u]):
+            xy = xy[::-1]
+        xy = np.vstack([nodes[u], xy, nodes[v]])
+        edges.append((u, v, _smooth_resample(xy, smooth, spacing)))
+    return Skeleton(raster, dist, nodes, edges)
+
+
+def _contract(g: nx.MultiGraph, u: int, v: int, k: int) -> None:
+    """Merge junction ``v`` into ``u`` (the edge between them disappears) at their midpoint."""
+    g.nodes[u]["rc"] = 0.5 * (g.nodes[u]["rc"] + g.nodes[v]["rc"])
+    g.remove_edge(u, v, k)
+    for _, w, kk, d in list(g.edges(v, keys=True, data=True)):
+        g.add_edge(u, u if w == v else w, pix=d["pix"])
+        g.remove_edge(v, w, kk)
+    g.remove_node(v)
+
+
+def _merge_degree_two(g: nx.MultiGraph) -> bool:
+    changed = False
+    for n in list(g.nodes):
+        if n not in g or g.degree(n) != 2:
+            continue
+        inc = list(g.edges(n, keys=True, data=True))
+        if len(inc) != 2 or any(w == n for _, w, _, _ in inc):
+            continue
+        (_, a, ka, da), (_, b, kb, db) = inc
+        pa, pb = da["pix"], db["pix"]
+        rc = g.nodes[n]["rc"]
+        # orient pa to end at n, pb to start at n
+        if np.linalg.norm(pa[0] - rc) < np.linalg.norm(pa[-1] - rc):
+            pa = pa[::-1]
+        if np.linalg.norm(pb[-1] - rc) < np.linalg.norm(pb[0] - rc):
+            pb = pb[::-1]
+        g.remove_edge(n, a, ka)
+        g.remove_edge(n, b, kb)
+        g.remove_node(n)
+        g.add_edge(a, b, pix=np.vstack([pa, pb]))
+        changed = True
+    return changed
+
+
+def _smooth_resample(xy: np.ndarray, smooth: float, spacing: float) -> np.ndarray:
+    """Smooth a plan polyline (ends fixed) and resample it every ``spacing`` [m]."""
+    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    keep = np.r_[True, seg > 1e-9]
+    xy = xy[keep]
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    if s[-1] < 1e-6:
+        return np.vstack([xy[0], xy[-1]])
+    step = min(0.1, s[-1] / 4)
+    t = np.arange(0.0, s[-1] + 1e-9, step)
+    t[-1] = s[-1]
+    dense = np.column_stack([np.interp(t, s, xy[:, i]) for i in (0, 1)])
+    sigma = smooth / step / 2.0
+    if sigma > 0.5 and len(dense) > 4:
+        pad = int(min(3 * sigma, len(dense) - 1))
+        # reflect about the fixed ends so they stay put and the tangent is kept
+        head = 2 * dense[0] - dense[1 : pad + 1][::-1]
+        tail = 2 * dense[-1] - dense[-pad - 1 : -1][::-1]
+        ext = np.vstack([head, dense, tail])
+        sm = ndimage.gaussian_filter1d(ext, sigma, axis=0, mode="nearest")[pad : pad + len(dense)]
+        sm[0], sm[-1] = dense[0], dense[-1]
+        dense = sm
+    s2 = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    n = max(math.ceil(s2[-1] / spacing), 1)
+    t2 = np.linspace(0.0, s2[-1], n + 1)
+    return np.column_stack([np.interp(t2, s2, dense[:, i]) for i in (0, 1)])
+
+
+def build_graph(
+    skeleton: Skeleton,
+    floor_height: Any,
+    measure_width: Any,
+    is_capped: Any,
+) -> RouteGraph:
+    """The route graph from a skeleton: floor heights from ``floor_height(xy) -> z``, widths
+    from ``measure_width(xyz, tangent_xy) -> widths`` and open ends from ``is_capped(xy,
+    direction_xy) -> bool``. Ids are given in a stable order (by x, then y)."""
+    order = sorted(
+        skeleton.nodes,
+        key=lambda n: (round(skeleton.nodes[n][0], 1), round(skeleton.nodes[n][1], 1)),
+    )
+    new_id = {old: i for i, old in enumerate(order)}
+    degree: dict[int, int] = dict.fromkeys(skeleton.nodes, 0)
+    for a, b, _ in skeleton.edges:
+        degree[a] += 1
+        degree[b] += 1
+    edges = []
+    ordered = sorted(
+        skeleton.edges,
+        key=lambda e: (min(new_id[e[0]], new_id[e[1]]), max(new_id[e[0]], new_id[e[1]]), len(e[2])),
+    )
+    end_info: dict[int, tuple[float, np.ndarray]] = {}
+    for i, (a, b, xy) in enumerate(ordered):
+        if new_id[a] > new_id[b]:
+            a, b, xy = b, a, xy[::-1]
+        z = floor_height(xy)
+        poly = np.column_stack([xy, z])
+        tangent = np.gradient(xy, axis=0)
+        widths = measure_width(poly, tangent)
+        edges.append(Edge(i, new_id[a], new_id[b], poly, widths))
+        if degree[a] == 1:
+            end_info[a] = (float(widths[0]), xy[0] - xy[min(2, len(xy) - 1)])
+        if degree[b] == 1:
+            end_info[b] = (float(widths[-1]), xy[-1] - xy[max(len(xy) - 3, 0)])
+    nodes = []
+    for old in order:
+        xy = skeleton.nodes[old]
+        z = float(floor_height(xy[None, :])[0])
+        if degree[old] == 1:
+            w, direction = end_info[old]
+            nodes.append(
+                Node(
+                    new_id[old],
+                    (float(xy[0]), float(xy[1]), z),
+                    "end",
+                    w,
+                    bool(is_capped(xy, direction)),
+                )
+            )
+        else:
+            r = skeleton.raster
+            iy, ix = r.index(xy[None, :])
+            width = 2.0 * float(skeleton.dist[iy[0], ix[0]])
+            nodes.append(Node(new_id[old], (float(xy[0]), float(xy[1]), z), "junction", width))
+    return RouteGraph(nodes, edges)
