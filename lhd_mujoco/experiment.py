@@ -74,6 +74,7 @@ def load_experiment(
             path = paths.CONFIGS_DIR / "experiments" / f"{source}.toml"
         tree = load_toml(path)
         where = str(path)
+    tree = _expand_names(tree)  # named scenario / reward first, so overrides can refine them
     for text in overrides or []:
         key, value = parse_override(text)
         _set_dotted(tree, key, value)

@@ -92,13 +92,66 @@ def _heading(route: PolylinePath, s: float) -> float:
 
 
 # --- imported tunnels with a route graph -----------------------------------------------------
+def _on_edge(graph, xy) -> tuple[int, int, float]:
+    """The edge nearest to plan point ``xy``: (edge id, polyline index, distance [m])."""
+    q = np.asarray(xy, dtype=float)[:2]
+    best = (-1, 0, math.inf)
+    for e in graph.edges.values():
+        d = np.linalg.norm(e.polyline[:, :2] - q, axis=1)
+        i = int(np.argmin(d))
+        if d[i] < best[2]:
+            best = (e.id, i, float(d[i]))
+    return best
+
+
+def _floor_z(graph, xy) -> float:
+    """Floor height under ``xy`` [m], from the nearest centre-line point."""
+    eid, i, _ = _on_edge(graph, xy)
+    return float(graph.edges[eid].polyline[i, 2])
+
+
+def _node_xyz(graph, node: int) -> np.ndarray:
+    return np.asarray(graph.nodes[node].xyz, dtype=float)
+
+
+def _route_between(graph, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """The shortest centre-line path (N, 3) from ``p`` to ``q`` and the nodes it passes."""
+    ep, ip, _ = _on_edge(graph, p)
+    eq, iq, _ = _on_edge(graph, q)
+    e1, e2 = graph.edges[ep], graph.edges[eq]
+    if ep == eq:
+        poly = e1.polyline[ip : iq + 1] if ip <= iq else e1.polyline[iq : ip + 1][::-1]
+        return np.vstack([p, poly, q]), []
+
+    def head(edge, i, node):  # from the point at index i along the edge to ``node``
+        return edge.polyline[: i + 1][::-1] if node == edge.a else edge.polyline[i:]
+
+    best = None
+    for u in {e1.a, e1.b}:
+        for v in {e2.a, e2.b}:
+            try:
+                mid = graph.path(u, v)
+            except ValueError:
+                continue
+            first, last = head(e1, ip, u), head(e2, iq, v)[::-1]
+            pts = np.vstack([p, first, mid.polyline, last, q])
+            length = float(np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1).sum())
+            if best is None or length < best[0]:
+                best = (length, pts, list(mid.nodes))
+    if best is None:
+        raise ValueError("the start and the goal are not connected in the route graph")
+    return best[1], best[2]
+
+
 def _resolve_graph_point(graph, ref: PointRef, what: str) -> np.ndarray:
     if ref.xy is not None:
-        return np.array([ref.xy[0], ref.xy[1], graph.floor_z(ref.xy)])
+        return np.array([ref.xy[0], ref.xy[1], _floor_z(graph, ref.xy)])
     if ref.near is not None:
-        return np.asarray(graph.node_xyz(graph.nearest_node(ref.near)), dtype=float)
+        return _node_xyz(graph, graph.nearest_node(ref.near))
     if ref.node is not None:
-        return np.asarray(graph.node_xyz(ref.node), dtype=float)
+        if ref.node not in graph.nodes:
+            raise ValueError(f"{what}: the route graph has no node {ref.node}")
+        return _node_xyz(graph, ref.node)
     a, b = ref.along
     route = graph.path(a, b)
     s = ref.s if ref.s >= 0 else route.length + ref.s
@@ -116,14 +169,15 @@ def _resolve_imported(cfg: ScenarioCfg, folder: Path) -> Scenario:
     goal = _resolve_graph_point(graph, cfg.goal, "goal")
     mid = _resolve_graph_point(graph, cfg.mid, "mid") if cfg.mid is not None else None
     via = [start, mid, goal] if mid is not None else [start, goal]
-    pieces, node_xy = [], []
+    pieces, node_ids = [], []
     for a, b in itertools.pairwise(via):
-        leg = graph.route_between(a[:2], b[:2])
-        pieces.append(np.asarray(leg.polyline, dtype=float)[:, :2])
-        node_xy += [graph.node_xyz(n)[:2] for n in leg.nodes]
+        poly, nodes = _route_between(graph, a, b)
+        pieces.append(poly[:, :2])
+        node_ids += nodes
     route = PolylinePath(np.vstack(pieces))
     yaw = math.radians(cfg.start.yaw) if cfg.start.yaw is not None else _heading(route, 0.0)
-    junctions = np.array([graph.node_xyz(n)[:2] for n in graph.junctions()]).reshape(-1, 2)
+    node_xy = [_node_xyz(graph, n)[:2] for n in node_ids] + [goal[:2]]
+    junctions = np.array([_node_xyz(graph, n)[:2] for n in graph.junctions()]).reshape(-1, 2)
     return Scenario(
         cfg,
         folder / "tunnel.xml",

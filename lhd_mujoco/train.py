@@ -13,6 +13,7 @@ import csv
 import dataclasses
 import gzip
 import json
+import logging
 import math
 import os
 import sys
@@ -239,6 +240,9 @@ def export_policy(agent: DQNAgent, env, cfg: ExperimentCfg, run: Run) -> None:
     model = agent.q.eval()
     dummy = torch.zeros(1, meta["n_inputs"])
     tmp = run.onnx.with_name(".policy.onnx.tmp")
+    quiet = logging.getLogger("torch.onnx")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)  # the exporter logs about optional torchvision operators
     with warnings.catch_warnings():  # torch's own exporter internals, not ours
         warnings.filterwarnings("ignore", message=".*LeafSpec.*", category=FutureWarning)
         torch.onnx.export(
@@ -251,6 +255,7 @@ def export_policy(agent: DQNAgent, env, cfg: ExperimentCfg, run: Run) -> None:
             dynamo=True,
             verbose=False,
         )
+    quiet.setLevel(level)
     os.replace(tmp, run.onnx)
 
 
