@@ -41,7 +41,7 @@ from lhd_mujoco.tunnel.params import DecomposeParams
 #: Decomposition cache (one ``.npz`` per surface + parameters); override with LHD_CACHE_DIR.
 CACHE_DIR = Path(os.environ.get("LHD_CACHE_DIR", REPO_DIR / ".cache" / "tunnel"))
 #: Bump when the hulls produced for the same input change.
-DECOMPOSE_VERSION = 1
+DECOMPOSE_VERSION = 2
 
 
 @dataclasses.dataclass
@@ -82,22 +82,26 @@ def decompose(
     volume: Volume,
     centre_lines: list[np.ndarray],
     params: DecomposeParams,
+    route_lines: list[np.ndarray] | None = None,
     progress: bool = False,
 ) -> Decomposition:
-    """Convex hulls of the rock shell behind ``surface`` (cached by content hash).
+    """Convex hulls of the rock behind ``surface`` (cached by content hash).
 
-    ``centre_lines`` (plan polylines (N, 2) [m] of the drifts) orient the patches: they are
-    cut ``patch`` long along the drift and ``patch_angle`` around its axis, the shape that
-    fits a drift's arched wall with few hulls.
+    ``centre_lines`` (plan polylines (N, 2) [m] of the drifts) orient the patches: ``patch``
+    long along the drift and ``patch_angle`` around its axis, the shape that fits an arched
+    wall with few hulls. Hulls follow the surface within +-``tolerance`` / 2 up to ``near``
+    [m] from ``route_lines`` (the drivable centre lines) and within +-``far_tolerance`` / 2
+    farther away, where the machine never comes.
     """
     is_floor = classify_floor(surface, floor, params)
-    key = _cache_key(surface, floor, is_floor, centre_lines, params)
+    route_lines = list(route_lines or [])
+    key = _cache_key(surface, floor, is_floor, centre_lines + route_lines, params)
     cached = _load_cache(key)
     if cached is not None:
         hulls, intrusion = cached
         return Decomposition(hulls, is_floor, intrusion, params.method, cached=True)
 
-    shell = _Shell(surface, floor, volume, is_floor, params)
+    shell = _Shell(surface, floor, volume, is_floor, params, route_lines)
     patches = shell.patches(centre_lines)
     if params.method == "coacd":
         hulls = _coacd_hulls(shell, patches, params, progress)
@@ -177,26 +181,36 @@ class _Shell:
         volume: Volume,
         is_floor: np.ndarray,
         params: DecomposeParams,
+        route_lines: list[np.ndarray] | None = None,
     ) -> None:
         self.s, self.p = surface, params
         self.wall = np.flatnonzero(~is_floor)
         v, n = surface.vertices, surface.normals
         # how deep the rock goes behind each vertex (thin behind thin objects)
         depth = volume.rock_depth(v - 0.05 * n, -n, params.thickness)
-        self.outer = v - n * np.maximum(depth, 0.05)[:, None]
+        # tolerance: fine where the machine drives, coarse far from every route
+        tri_c = surface.centroids()
+        self.tol_tri = np.full(len(tri_c), params.tolerance)
+        if route_lines and params.far_tolerance > params.tolerance:
+            pts = np.concatenate([_resample_plan(np.asarray(r)[:, :2], 0.5) for r in route_lines])
+            dist, _ = cKDTree(pts).query(tri_c[:, :2], workers=-1)
+            self.tol_tri[dist > params.near] = params.far_tolerance
+        self.tol_vertex = np.full(len(v), np.inf)
+        np.minimum.at(self.tol_vertex, surface.triangles.ravel(), np.repeat(self.tol_tri, 3))
+        self.tol_vertex[~np.isfinite(self.tol_vertex)] = params.tolerance
+        self.outer = v - n * np.maximum(depth, self.tol_vertex / 2 + 0.05)[:, None]
         # wall-foot vertices: on a wall triangle and on a floor triangle
         on_floor = np.zeros(len(v), dtype=bool)
         on_floor[surface.triangles[is_floor].ravel()] = True
         on_wall = np.zeros(len(v), dtype=bool)
         on_wall[surface.triangles[~is_floor].ravel()] = True
-        foot = on_floor & on_wall
-        self.foot = np.full(len(v), False)
-        self.foot[foot] = True
+        self.foot = on_floor & on_wall
         self.foot_point = v.copy()
         self.foot_point[:, 2] = floor.height_at(v[:, :2]) - params.floor_overlap
         self.centroid = surface.centroids()
         self.tri_normal = surface.triangle_normals()
         self.floor = floor
+        self.tree = cKDTree(v)
 
     def patches(self, centre_lines: list[np.ndarray]) -> list[np.ndarray]:
         """Wall triangles in patches: ``patch`` [m] along the nearest drift by
@@ -257,10 +271,17 @@ class _Shell:
         t = self.s.triangles[tri]
         verts = np.unique(t.ravel())
         v = self.s.vertices
-        probe = np.concatenate([v[verts], v[t].mean(axis=1)])
-        pn = np.concatenate([self.s.normals[verts], self.tri_normal[tri]])
         foot = verts[self.foot[verts]]
-        pts = np.concatenate([v[verts], self.outer[verts], self.foot_point[foot]])
+        inner = v[verts] - self.s.normals[verts] * (self.tol_vertex[verts] / 2)[:, None]
+        pts = np.concatenate([inner, self.outer[verts], self.foot_point[foot]])
+        # probes: this patch's surface, and every other surface point the hull could reach
+        # (a hull must not stand proud of the floor or a neighbour either)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        centre, radius = (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2)
+        near = np.asarray(self.tree.query_ball_point(centre, radius), dtype=np.int64)
+        near = near[((v[near] >= lo) & (v[near] <= hi)).all(axis=1)]
+        probe = np.concatenate([v[verts], v[t].mean(axis=1), v[near]])
+        pn = np.concatenate([self.s.normals[verts], self.tri_normal[tri], self.s.normals[near]])
         return probe, pn, pts
 
     def split(self, tri: np.ndarray, depth: int, data: tuple | None = None) -> list[tuple]:
@@ -270,7 +291,7 @@ class _Shell:
         data = data or self.points(tri)
         if len(tri) <= 2 or depth >= self.p.max_depth:
             return [data]
-        if _intrusion(_convex_hull(data[2]), data[0], data[1]) <= self.p.tolerance:
+        if _intrusion(_convex_hull(data[2]), data[0], data[1]) <= self.tol_tri[tri].min() / 2:
             return [data]
         c = self.centroid[tri]
         d = c - c.mean(axis=0)
@@ -307,9 +328,16 @@ def _resample_plan(xy: np.ndarray, step: float) -> np.ndarray:
 
 def _convex_hull(pts: np.ndarray) -> ConvexHull:
     try:
-        return ConvexHull(pts)
+        ch = ConvexHull(pts)
+        if ch.volume > 1e-6:
+            return ch
     except QhullError:
-        return ConvexHull(pts, qhull_options="QJ")
+        pass
+    # (nearly) flat: give it a centimetre of thickness across its thinnest direction
+    d = pts - pts.mean(axis=0)
+    _, vec = np.linalg.eigh(d.T @ d)
+    thin = vec[:, 0] * 0.01
+    return ConvexHull(np.concatenate([pts + thin, pts - thin]))
 
 
 def _intrusion(ch: ConvexHull, probe: np.ndarray, normals: np.ndarray) -> float:
@@ -326,6 +354,7 @@ def _intrusion(ch: ConvexHull, probe: np.ndarray, normals: np.ndarray) -> float:
 
 
 def _as_hull(ch: ConvexHull, pts: np.ndarray) -> Hull:
+    pts = ch.points
     used = np.unique(ch.simplices)
     remap = np.full(len(pts), -1)
     remap[used] = np.arange(len(used))
@@ -409,14 +438,15 @@ def _cache_key(
 ) -> str:
     h = hashlib.sha256()
     h.update(f"decompose-v{DECOMPOSE_VERSION}".encode())
-    for arr in (
+    arrays = (
         surface.vertices,
         surface.triangles,
         surface.normals,
         is_floor,
         floor.height,
         *centre_lines,
-    ):
+    )
+    for arr in arrays:
         h.update(np.ascontiguousarray(arr).tobytes())
     h.update(repr(dataclasses.asdict(params)).encode())
     return h.hexdigest()[:32]

@@ -204,23 +204,31 @@ def build_volume(
     return vol, normals
 
 
+def smoothed_field(vol: Volume, fill: float, inset: float) -> np.ndarray:
+    """The field of the surface the tunnel is built on (seen by the radar, wrapped by the
+    collision hulls): the lower of a Gaussian blur of width ``fill`` [m], which fills dents
+    and creases narrower than about that and smooths scanner noise, and the raw surface moved
+    ``inset`` [m] into the rock, so the result never lies more than ``inset`` behind the raw
+    reconstruction: bumps, corners and objects stay, only things thinner than about
+    ``2 * inset`` (cables, thin pipes) are lost."""
+    if fill <= 0:
+        return vol.sdf
+    return np.minimum(ndimage.gaussian_filter(vol.sdf, fill / vol.voxel), vol.sdf + inset)
+
+
 def extract_surface(
     vol: Volume,
     params: SurfaceParams,
-    smoothing: float = 0.0,
+    field: np.ndarray | None = None,
     max_triangles: int | None = None,
     path: str = "scan",
 ) -> Surface:
-    """The closed zero isosurface of ``vol.sdf`` (open3d flying edges), normals into the open
-    space, pieces that do not bound the open space removed, decimated to ``max_triangles``
-    (default ``params.max_triangles``). ``smoothing`` [m] smooths the field first without
-    ever removing rock: the result encloses no more open space than the unsmoothed one."""
+    """The closed zero isosurface of ``field`` (default ``vol.sdf``) with open3d's flying
+    edges, normals into the open space, pieces that do not bound the open space removed,
+    decimated to ``max_triangles`` (default ``params.max_triangles``)."""
     import open3d as o3d
 
-    sdf = vol.sdf
-    if smoothing > 0:
-        # smoothed, but never less rock than the scan: dents fill, bumps and thin things stay
-        sdf = np.minimum(ndimage.gaussian_filter(sdf, smoothing / vol.voxel), sdf)
+    sdf = vol.sdf if field is None else field
     field = np.pad(sdf, 1, mode="constant", constant_values=-1.0)
     tmesh = o3d.t.geometry.TriangleMesh.create_isosurfaces(
         o3d.core.Tensor(np.ascontiguousarray(field.transpose(2, 1, 0))), [0.0]

@@ -118,18 +118,21 @@ class SurfaceParams:
     ``2 * close_gaps + voxel`` wide are closed, larger ones follow the open-space mask."""
     band: float = 0.6
     """Distance [m] from the points within which the surface follows the points."""
-    neighbors: int = 8
+    neighbors: int = 16
     """Points blended into each grid value."""
-    kernel: float = 0.15
+    kernel: float = 0.25
     """Gaussian weight width [m] of the blend (smooths scanner noise)."""
     max_height: float = 12.0
     """Highest open space [m] above the floor considered part of the tunnel."""
     max_triangles: int = 400000
     """The visual mesh is decimated (quadric) to at most this many triangles."""
-    collision_smoothing: float = 0.3
-    """Gaussian smoothing [m] of the surface the collision hulls are built on: scanner noise
-    and centimetre roughness would otherwise cost thousands of hulls. The fidelity figures
-    measure what it costs in accuracy."""
+    fill: float = 0.4
+    """Dents and creases narrower than about this [m] are filled with rock (a Gaussian blur
+    of the field that may only add rock beyond ``inset``): scanner noise and every hollow
+    would otherwise cost hulls. ``surface_to_scan`` in the manifest measures what it costs."""
+    inset: float = 0.1
+    """The smoothed surface lies at most this far [m] behind the raw reconstruction: only
+    things thinner than about twice this (cables, thin pipes) are smoothed away."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,8 +149,13 @@ class DecomposeParams:
     """Length [m] along the drift of the patches the wall is cut into before any split."""
     patch_angle: float = 20.0
     """Angle [deg] around the drift's axis of those patches."""
-    tolerance: float = 0.04
-    """Most a hull may stand proud of the scanned wall into the open space [m]."""
+    tolerance: float = 0.08
+    """Hulls follow the surface within +-half this [m] (half proud, half behind) near the
+    drivable centre lines."""
+    near: float = 8.0
+    """Distance [m] in plan from a drivable centre line within which ``tolerance`` holds."""
+    far_tolerance: float = 0.25
+    """The looser band [m] farther away (blocked side drifts, niches): fewer hulls there."""
     floor_band: float = 0.25
     """Surface lower than this above the floor [m] and facing up is floor, not wall."""
     floor_overlap: float = 0.3
@@ -204,8 +212,8 @@ class QualityParams:
     fidelity_p95: float = 0.30
     """Largest accepted 95th percentile of it [m]."""
     leak_tolerance: float = 0.30
-    """A ray that meets no collision geometry within this distance [m] beyond the scanned
-    wall leaks."""
+    """A ray that gets deeper than this [m] into scanned rock without meeting collision
+    geometry leaks."""
     clearance_margin: float = 0.25
     """A drift fits the machine when it is at least machine width + 2 * margin wide [m]."""
     clearance_spacing: float = 1.0

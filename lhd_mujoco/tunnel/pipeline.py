@@ -263,10 +263,8 @@ def _run(
         info["footprint_m2"] = round(floor.area, 1)
     with steps.step("surface") as info:
         volume, flat_normals = _mesh.build_volume(flat, flat_normals, floor, params.surface, path)
-        radar = _mesh.extract_surface(volume, params.surface, path=path)
-        collision = _mesh.extract_surface(
-            volume, params.surface, smoothing=params.surface.collision_smoothing, path=path
-        )
+        field = _mesh.smoothed_field(volume, params.surface.fill, params.surface.inset)
+        radar = _mesh.extract_surface(volume, params.surface, field=field, path=path)
         info["triangles"] = len(radar.triangles)
     with steps.step("topology") as info:
         tp = params.topology
@@ -287,11 +285,12 @@ def _run(
         info["nodes"] = len(graph.nodes)
     with steps.step("decompose") as info:
         dec = _decompose.decompose(
-            collision,
+            radar,
             floor,
             volume,
-            [e.polyline for e in graph.edges.values()],
+            skeleton.all_lines,
             params.decompose,
+            route_lines=[e.polyline for e in graph.edges.values()],
             progress=progress,
         )
         info["hulls"] = len(dec.hulls)
@@ -335,7 +334,6 @@ def _run(
             "points_clean": int(keep.sum()),
             "points_downsampled": len(pts),
             "visual_triangles": len(radar.triangles),
-            "collision_triangles": len(collision.triangles),
             "hulls": len(dec.hulls),
             "hull_vertices": dec.vertex_count,
         },

@@ -4,9 +4,10 @@
   an upward fan across the drift; each ray is cast against the collision geometry (walls and
   floor) and against the scanned surface (the radar mesh). The figure is |d_collision -
   d_scanned| per ray: median and 95th percentile.
-* **Leaks.** From the same stations, rays in all directions: a ray leaks when it meets no
-  collision geometry within ``leak_tolerance`` beyond the scanned wall (or none at all). The
-  open ends of the scan must be capped: a ray out of each dead end along the drift must hit.
+* **Leaks.** From the same stations, rays in all directions: a ray leaks when it gets more
+  than ``leak_tolerance`` deep into scanned rock without meeting collision geometry (a ray
+  grazing a corner or crossing a thin thing is judged at the next wall). The open ends of
+  the scan must be capped: a ray out of each dead end along the drift must hit.
 * **Clearance.** The machine placed along the centre line of every drift wide enough for it
   (axles on the line, articulated to follow curves, pitched with the floor) must touch no wall;
   the smallest wall clearance is reported.
@@ -62,9 +63,15 @@ class RayCaster:
         self.groups_scan[C.RADAR_GEOM_GROUP] = 1
 
     def cast(
-        self, origin: np.ndarray, dirs: np.ndarray, scan: bool, cutoff: float = 100.0
+        self,
+        origin: np.ndarray,
+        dirs: np.ndarray,
+        scan: bool,
+        cutoff: float = 100.0,
+        normals: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Distances [m] along unit ``dirs`` (K, 3) from ``origin`` (3,), NaN where nothing."""
+        """Distances [m] along unit ``dirs`` (K, 3) from ``origin`` (3,), NaN where nothing.
+        ``normals`` (K, 3), if given, receives the surface normals at the hits."""
         n = len(dirs)
         dist = np.zeros(n)
         gid = np.zeros(n, np.int32)
@@ -78,7 +85,7 @@ class RayCaster:
             -1,
             gid,
             dist,
-            None,
+            None if normals is None else normals.reshape(-1),
             n,
             cutoff,
         )
@@ -120,6 +127,7 @@ def fidelity_and_leaks(
 ) -> dict[str, Any]:
     """The fidelity and leak figures (see the module docstring)."""
     caster = RayCaster(tunnel_xml)
+    rock = _RockDepth(tunnel_xml)
     errors: list[np.ndarray] = []
     worst_fid: list[tuple[float, list[float], list[float], float, float]] = []
     n_leak = n_escape = n_rays_leak = 0
@@ -152,7 +160,9 @@ def fidelity_and_leaks(
         ds, dc = caster.cast(o, sphere, True), caster.cast(o, sphere, False)
         n_rays_leak += len(sphere)
         escape = ~np.isfinite(ds)
-        leak = ~escape & (~np.isfinite(dc) | (dc > ds + params.leak_tolerance))
+        leak = np.zeros(len(sphere), dtype=bool)
+        for k in np.flatnonzero(~escape & ~(dc <= ds + params.leak_tolerance)):
+            leak[k] = rock.leaks(o, sphere[k], dc[k], params.leak_tolerance)
         n_escape += int(escape.sum())
         n_leak += int(leak.sum())
         for k in np.flatnonzero(leak | escape)[: max(0, 5 - len(worst))]:
@@ -226,6 +236,42 @@ def fidelity_and_leaks(
             "pass": bool(n_leak == 0 and n_escape == 0 and capped == len(ends)),
         },
     }
+
+
+class _RockDepth:
+    """Depth [m] of points inside the scanned rock, and where a ray is inside it (open3d on
+    the scanned surface, which is closed)."""
+
+    def __init__(self, tunnel_xml: str | Path) -> None:
+        import open3d as o3d
+
+        mesh = o3d.io.read_triangle_mesh(str(Path(tunnel_xml).parent / "visual.obj"))
+        self.scene = o3d.t.geometry.RaycastingScene()
+        self.scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
+
+    def leaks(self, o: np.ndarray, d: np.ndarray, dc: float, tol: float) -> bool:
+        """Whether the ray from ``o`` (in the open space) along ``d`` gets deeper than ``tol``
+        into scanned rock before it meets collision at ``dc`` (NaN: never). Grazing a corner
+        or crossing something thin is no leak; the next wall decides."""
+        import open3d as o3d
+
+        ray = o3d.core.Tensor(np.hstack([o, d])[None].astype(np.float32))
+        hits = np.sort(self.scene.list_intersections(ray)["t_hit"].numpy())
+        stop = dc if np.isfinite(dc) else np.inf
+        for t_in, t_out in zip(
+            hits[0::2], np.append(hits[1::2], np.inf)[: len(hits[0::2])], strict=True
+        ):
+            if t_in >= stop:
+                return False
+            end = min(t_out, stop, t_in + 50.0)
+            t = np.arange(t_in, end, 0.02)
+            if len(t) == 0:
+                continue
+            pts = (o[None, :] + t[:, None] * d[None, :]).astype(np.float32)
+            depth = self.scene.compute_distance(o3d.core.Tensor(pts)).numpy()
+            if depth.max() > tol:
+                return True
+        return not np.isfinite(dc)
 
 
 # --- clearance -------------------------------------------------------------------------------
@@ -346,10 +392,34 @@ def _box_scene(tunnel_xml: str | Path) -> mujoco.MjModel:
     return spec.compile()
 
 
+#: Points along the machine (hinge at 0) where the room beside the centre line is checked [m].
+_BODY = np.linspace(-BOX_REAR, BOX_FRONT, 23)
+#: Heights above the floor [m] at which that room is measured (the machine's whole height).
+_ROOM_HEIGHTS = (0.3, 0.8, 1.5, 2.2)
+
+
+def _side_room(caster: RayCaster, route: Route) -> np.ndarray:
+    """Room [m] from the centre line to the scanned surface on the nearer side, over the
+    machine's height, at each polyline point of ``route``."""
+    out = np.full(len(route.polyline), np.inf)
+    s = route.s
+    for i, p in enumerate(route.polyline):
+        h = route.heading_at(float(s[i]))
+        lat = np.array([-math.sin(h), math.cos(h), 0.0])
+        dirs = np.array([lat, -lat])
+        for z in _ROOM_HEIGHTS:
+            d = caster.cast(p + np.array([0.0, 0.0, z]), dirs, True)
+            out[i] = min(out[i], float(np.nanmin(np.where(np.isfinite(d), d, np.inf))))
+    return out
+
+
 def clearance(
     tunnel_xml: str | Path, graph: RouteGraph, floor_z: Any, params: QualityParams
 ) -> dict[str, Any]:
-    """The clearance figure: the machine along every drift it fits."""
+    """The clearance figure: the machine along every drift it fits. A placement is checked
+    where the scanned surface leaves the machine's half width plus the margin on both sides
+    of the centre line along its whole length and height; there the collision geometry must
+    leave it free too."""
     kind, note = params.vehicle, None
     try:
         vehicle = _Vehicle(tunnel_xml, kind, params.clearance_margin)
@@ -359,6 +429,7 @@ def clearance(
         kind, note = "box", f"LHD model unavailable ({type(e).__name__}: {e}); used the box outline"
         vehicle = _Vehicle(tunnel_xml, kind, params.clearance_margin)
     need = BOX_WIDTH + 2 * params.clearance_margin
+    caster = RayCaster(tunnel_xml)
     rows, placements, touching, worst = [], 0, 0, params.clearance_margin
     examples: list[dict[str, Any]] = []
     for e in graph.edges.values():
@@ -375,11 +446,9 @@ def clearance(
             rows.append(row)
             continue
         s_all = np.arange(lo, hi + 1e-9, params.clearance_spacing)
-        fits = [
-            s
-            for s in s_all
-            if min(route.width_at(s + x) for x in np.linspace(-BOX_REAR, BOX_FRONT, 12)) >= need
-        ]
+        side = _side_room(caster, route)
+        room = BOX_WIDTH / 2 + params.clearance_margin
+        fits = [s for s in s_all if np.interp(s + _BODY, route.s, side).min() >= room]
         row["placements"] = len(fits)
         row["skipped_narrow"] = len(s_all) - len(fits)
         n_touch, e_min = 0, params.clearance_margin

@@ -424,6 +424,9 @@ class Skeleton:
     """Node id -> plan point (2,) [m]."""
     edges: list[tuple[int, int, np.ndarray]]
     """(a, b, plan polyline (N, 2) [m])."""
+    all_lines: list[np.ndarray]
+    """Every centre line traced, before pruning and before islands were dropped (plan
+    polylines (N, 2) [m]): they orient the collision patches everywhere."""
 
 
 def extract_skeleton(
@@ -451,6 +454,11 @@ def extract_skeleton(
         g.add_node(nid, rc=np.array(rc))
     for i, e in enumerate(raw):
         g.add_edge(e.a, e.b, key=i, pix=np.array(e.pixels, dtype=np.float64))
+    all_lines = [
+        _smooth_resample(raster.xy(p[:, 0], p[:, 1]), smooth, spacing)
+        for p in (np.array(e.pixels, dtype=np.float64) for e in raw)
+        if len(p) >= 3
+    ]
     if g.number_of_edges() == 0:
         raise TunnelImportError(path, "no centre line found in the drivable floor")
 
@@ -512,7 +520,7 @@ def extract_skeleton(
             xy = xy[::-1]
         xy = np.vstack([nodes[u], xy, nodes[v]])
         edges.append((u, v, _smooth_resample(xy, smooth, spacing)))
-    return Skeleton(raster, dist, nodes, edges)
+    return Skeleton(raster, dist, nodes, edges, all_lines)
 
 
 def _contract(g: nx.MultiGraph, u: int, v: int, k: int) -> None:
