@@ -183,12 +183,14 @@ def import_tunnel(
     params: ImportParams | None = None,
     progress: bool = True,
     force: bool = False,
+    strict: bool = False,
 ) -> ImportResult:
     """Import a scan into ``out_dir`` (default ``meshes/<scan stem>/``).
 
-    Raises :class:`TunnelImportError` for bad input; nothing is left behind then. With the same
-    scan bytes, parameters and package version an existing output is reused (``cached``)
-    unless ``force``. ``progress`` prints one line per step (time, peak memory) to stderr.
+    Raises :class:`TunnelImportError` for bad input (and, if ``strict``, for quality figures
+    past their thresholds); nothing is left behind then. With the same scan bytes, parameters
+    and package version an existing output is reused (``cached``) unless ``force``.
+    ``progress`` prints one line per step (time, peak memory) to stderr.
     """
     scan = Path(scan_path)
     params = (params or ImportParams()).check()
@@ -200,7 +202,7 @@ def import_tunnel(
     key = cache_key(source_sha, params)
     if not force:
         hit = _cached(out, key)
-        if hit is not None:
+        if hit is not None and not (strict and not _result(out, hit, True).quality_passed):
             if progress:
                 print(f"[tunnel {tunnel_id}] up to date (cached): {out}", file=sys.stderr)
             return _result(out, hit, cached=True)
@@ -210,6 +212,12 @@ def import_tunnel(
     try:
         tmp.mkdir()
         manifest = _run(scan, tmp, tunnel_id, params, progress, source_sha, key)
+        if strict:
+            failed = [
+                k for k in ("fidelity", "leaks", "clearance") if not manifest["quality"][k]["pass"]
+            ]
+            if failed:
+                raise TunnelImportError(scan, f"quality below its thresholds: {', '.join(failed)}")
         _install(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
