@@ -133,6 +133,12 @@ def estimate_floor(
     clutter = np.zeros(len(points), dtype=bool)
     clutter[above] = sizes[label] < params.clutter_points
     clutter &= interior[iy, ix] & (h < params.min_roof_height)
+    if clutter.mean() > 0.3:
+        raise TunnelImportError(
+            path,
+            f"{100 * clutter.mean():.0f}% of the points are scattered in the open space: "
+            "not a scan of a tunnel's walls",
+        )
     band = (h > params.wall_band[0]) & (h < params.wall_band[1]) & ~clutter
     walls_all = raster.count(xy[band]) > 0
     walls = remove_small(

@@ -41,6 +41,9 @@ class LoadParams:
     max_extent: float = 20000.0
     """Largest plausible extent of a tunnel scan [m] (robust 0.1-99.9 percentile box). A
     scan in millimetres read as metres is 1000 times too big and fails this check."""
+    max_vertical_extent: float = 1500.0
+    """Largest plausible height range of a scan [m] (a decline spanning mine levels is a few
+    hundred metres; a 5 m drift in millimetres read as metres is 5000)."""
     min_extent: float = 3.0
     """Smallest plausible horizontal extent of a tunnel scan [m]."""
     recenter_beyond: float = 10000.0
@@ -57,6 +60,9 @@ class CleanParams:
     min_cluster_fraction: float = 0.02
     """Clusters with fewer points than this share of the largest are strays (SLAM outliers,
     dust, ghosts): removed."""
+    max_surface_variation: float = 0.1
+    """Points of a scan lie on surfaces; a cloud whose median local scatter exceeds this is
+    rejected as no scan of a tunnel (see ``pointcloud.surface_variation``)."""
     outlier_neighbors: int = 12
     """Neighbours of the local outlier test."""
     outlier_ratio: float = 3.0

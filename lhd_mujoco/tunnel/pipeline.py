@@ -260,6 +260,8 @@ def _run(
     with steps.step("clean") as info:
         keep, clean_report = _pc.clean(sc.points, params.clean)
         (pts,) = _pc.downsample(sc.points[keep], params.clean.voxel)
+        scatter = _pc.check_surfaces(scan, pts, params.clean.max_surface_variation)
+        info["scatter"] = round(scatter, 3)
         normals = _pc.estimate_normals(pts, params.clean.normal_radius, params.clean.normal_max_nn)
         info["points"] = len(pts)
     with steps.step("floor") as info:
@@ -306,6 +308,7 @@ def _run(
     with steps.step("mjcf"):
         written = _mjcf.write_tunnel(out, tunnel_id, radar, dec.hulls, floor, params.mjcf)
         graph.save(out / "route.json")
+        graph = _topology.RouteGraph.load(out / "route.json")  # figures from the files as read
     with steps.step("quality") as info:
         figures = _quality.fidelity_and_leaks(out / "tunnel.xml", graph, params.quality)
         figures["clearance"] = _quality.clearance(
@@ -371,8 +374,9 @@ def _run(
         "steps": steps.rows,
         "total_seconds": round(time.perf_counter() - t_start, 3),
     }
-    (out / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
-    return manifest
+    text = json.dumps(manifest, indent=1) + "\n"
+    (out / "manifest.json").write_text(text)
+    return json.loads(text)  # as a reader sees it (lists, not tuples)
 
 
 class _WidthGauge:

@@ -121,12 +121,18 @@ def _check_extent(path: Path, xyz: np.ndarray, params: LoadParams) -> None:
     lo, hi = np.percentile(xyz, [0.1, 99.9], axis=0)
     ext = hi - lo
     text = " x ".join(f"{e:.4g}" for e in ext) + " m"
+    hint = " (are the coordinates millimetres? use --units mm)" if params.units == "m" else ""
     if ext.max() > params.max_extent:
-        hint = " (are the coordinates millimetres? use --units mm)" if params.units == "m" else ""
         raise TunnelImportError(
             path,
             f"implausible extent {text} for a tunnel scan (more than {params.max_extent:g} m)"
             + hint,
+        )
+    if ext[2] > params.max_vertical_extent:
+        raise TunnelImportError(
+            path,
+            f"implausible extent {text} for a tunnel scan (more than "
+            f"{params.max_vertical_extent:g} m high)" + hint,
         )
     if max(ext[0], ext[1]) < params.min_extent or ext[2] < 0.5:
         raise TunnelImportError(
@@ -155,6 +161,8 @@ def _header_lines(path: Path, terminator: re.Pattern[str], limit: int = 200) -> 
 def _read_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     lines = _header_lines(path, re.compile(r"^DATA\s", re.IGNORECASE))
     fields: list[str] = []
+    sizes: list[int] = []
+    counts: list[int] = []
     points = -1
     data = ""
     for line in lines:
@@ -162,6 +170,11 @@ def _read_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
         key = key.upper()
         if key == "FIELDS":
             fields = rest.split()
+        elif key in ("SIZE", "COUNT"):
+            try:
+                (sizes if key == "SIZE" else counts).extend(int(v) for v in rest.split())
+            except ValueError:
+                raise TunnelImportError(path, f"bad PCD header line {line!r}") from None
         elif key == "POINTS":
             try:
                 points = int(rest.split()[0])
@@ -175,13 +188,31 @@ def _read_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
         raise TunnelImportError(path, f"unsupported PCD DATA type {data!r}")
     if points == 0:
         raise TunnelImportError(path, "contains no points (POINTS 0)")
+    # open3d pads a truncated file with zeros: check the data's length first
+    header_bytes = sum(len(line) + 1 for line in lines)
+    body = path.stat().st_size - header_bytes
+    if data == "binary" and sizes:
+        record = sum(sz * (counts[i] if i < len(counts) else 1) for i, sz in enumerate(sizes))
+        if body < record * points:
+            raise TunnelImportError(
+                path, f"header promises {points} points but the file holds {body // record}"
+            )
+    elif data == "ascii":
+        with path.open("rb") as f:
+            f.seek(header_bytes)
+            rows = sum(1 for row in f if row.strip())
+        if rows < points:
+            raise TunnelImportError(
+                path, f"header promises {points} points but the file holds {rows} (truncated?)"
+            )
     return _read_open3d(path, expected=points)
 
 
 def _read_ply(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    with path.open("rb") as f:
+        if f.readline().strip() != b"ply":
+            raise TunnelImportError(path, "not a PLY file (no 'ply' magic line)")
     lines = _header_lines(path, re.compile(r"^end_header$"))
-    if not lines or lines[0] != "ply":
-        raise TunnelImportError(path, "not a PLY file (no 'ply' magic line)")
     vertices = -1
     props: list[str] = []
     element = ""
@@ -360,6 +391,31 @@ def _local_inliers(points: np.ndarray, k: int, ratio: float) -> np.ndarray:
     mean = dist[:, 1:].mean(axis=1)
     local = np.median(mean[nb[:, 1:]], axis=1)
     return mean <= ratio * np.maximum(local, 1e-6)
+
+
+def surface_variation(points: np.ndarray, sample: int = 2000, k: int = 16) -> float:
+    """Median over a sample of points of the smallest share of their neighbourhood's variance
+    (lambda_min / sum of lambda): about 0.01-0.04 for points on surfaces (a laser scan), about
+    0.2 or more for points scattered in space."""
+    rng = np.random.default_rng(0)
+    idx = rng.choice(len(points), min(sample, len(points)), replace=False)
+    _, nb = cKDTree(points).query(points[idx], k=min(k, len(points)), workers=-1)
+    q = points[nb] - points[nb].mean(axis=1, keepdims=True)
+    ev = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", q, q))
+    return float(np.median(ev[:, 0] / np.maximum(ev.sum(axis=1), 1e-12)))
+
+
+def check_surfaces(path: Path | str, points: np.ndarray, limit: float) -> float:
+    """Raise :class:`TunnelImportError` unless the points lie on surfaces (see
+    :func:`surface_variation`); returns the figure."""
+    value = surface_variation(points)
+    if value > limit:
+        raise TunnelImportError(
+            path,
+            f"the points do not lie on surfaces (local scatter {value:.2f}, a scan gives "
+            f"under {limit:g}): not a laser scan of a tunnel",
+        )
+    return value
 
 
 def downsample(points: np.ndarray, voxel: float, *extra: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -168,7 +168,7 @@ def _mujoco_views(
         for a, b in zip(p[:-1:2], p[2::2], strict=False):
             spec.worldbody.add_geom(
                 type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                fromto=[*(a + [0, 0, 0.15]), *(b + [0, 0, 0.15])],
+                fromto=[*(a + np.array([0, 0, 0.15])), *(b + np.array([0, 0, 0.15]))],
                 size=[0.12, 0, 0],
                 rgba=[1.0, 0.6, 0.0, 1],
                 group=5,

@@ -1,0 +1,109 @@
+"""``lhd tunnel ...``: exit codes, one-line errors naming the file, nothing left behind."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import pytest
+from tunnel_fixtures import tube_points, write_pcd, write_xyz
+
+from lhd_mujoco.tunnel.cli import add_commands
+from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
+
+
+def run(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="lhd")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+def _one_error_line(capsys, command: str, path, problem: str) -> None:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith(f"lhd tunnel {command}: error: {path}: ")
+    assert problem in err[0]
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "problem"),
+    [
+        ("missing.ply", None, "no such file"),
+        ("empty.pcd", b"", "file is empty"),
+        ("scan.e57", b"\x00\x01", "unsupported format '.e57'"),
+        ("nan.xyz", b"nan nan nan\n" * 3000, "non-finite coordinates"),
+        ("few.xyz", b"1 2 3\n4 5 6\n7 8 9\n", "only 3 points"),
+    ],
+)
+def test_import_bad_input(tmp_path, capsys, name, content, problem):
+    scan = tmp_path / name
+    if content is not None:
+        scan.write_bytes(content)
+    out = tmp_path / "meshes" / "t"
+    assert run(["tunnel", "import", str(scan), "-o", str(out), "-q"]) == 2
+    _one_error_line(capsys, "import", scan, problem)
+    assert not out.exists()
+    assert not (tmp_path / "meshes").exists() or not any((tmp_path / "meshes").iterdir())
+
+
+def test_import_millimetres_read_as_metres(tmp_path, capsys):
+    scan = write_pcd(tmp_path / "mm.pcd", tube_points() * 1000.0)
+    out = tmp_path / "meshes" / "mm"
+    assert run(["tunnel", "import", str(scan), "-o", str(out), "-q"]) == 2
+    _one_error_line(capsys, "import", scan, "--units mm")
+    assert not out.exists()
+
+
+def test_import_not_a_tunnel(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    blob = rng.uniform([0, 0, 0], [30, 30, 10], size=(20000, 3))  # a box of noise
+    scan = write_xyz(tmp_path / "noise.xyz", blob)
+    out = tmp_path / "meshes" / "noise"
+    assert run(["tunnel", "import", str(scan), "-o", str(out), "-q"]) == 2
+    _one_error_line(capsys, "import", scan, "tunnel")
+    assert not out.exists()
+    assert not any((tmp_path / "meshes").iterdir())  # no temporary folder either
+
+
+def test_import_in_millimetres(tmp_path, capsys):
+    """A box drift scanned in millimetres, imported with --units mm."""
+    scan = write_pcd(tmp_path / "box_mm.pcd", tube_points(length=30.0) * 1000.0)
+    out = tmp_path / "meshes" / "box"
+    code = run(["tunnel", "import", str(scan), "-o", str(out), "--units", "mm", "-q"])
+    text = capsys.readouterr().out
+    assert code in (0, 1)  # written; 1 would mean a figure failed (printed)
+    assert (out / "tunnel.xml").is_file() and (out / "manifest.json").is_file()
+    assert "fidelity: median" in text and "leaks:" in text
+    import json
+
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["frame"]["scale"] == 0.001 and m["params"]["load"]["units"] == "mm"
+    assert m["route_graph"]["ends"] == 2 and m["route_graph"]["junctions"] == 0
+    assert 28.0 < m["route_graph"]["length_m"] + 5.0 < 32.0
+    # the same call again is served from the cache
+    assert run(["tunnel", "import", str(scan), "-o", str(out), "--units", "mm", "-q"]) == code
+    assert "(cached)" in capsys.readouterr().out
+
+
+def test_bad_parameter(tmp_path, capsys):
+    scan = write_xyz(tmp_path / "t.xyz", tube_points())
+    assert run(["tunnel", "import", str(scan), "--set", "decompose.nope=1", "-q"]) == 2
+    assert "unknown key" in capsys.readouterr().err
+
+
+def test_synth(tmp_path, capsys):
+    assert run(["tunnel", "synth", "spiral"]) == 2
+    _one_error_line(capsys, "synth", "spiral", "unknown scene")
+
+
+def test_info_and_render(tmp_path, capsys):
+    result = ensure_synthetic_tunnel("intersection")
+    assert run(["tunnel", "info", str(result.out_dir)]) == 0
+    assert "fidelity: median" in capsys.readouterr().out
+    assert run(["tunnel", "render", str(result.out_dir), "-o", str(tmp_path)]) == 0
+    for png in ("top.png", "perspective.png", "inside.png"):
+        data = (tmp_path / png).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    assert run(["tunnel", "info", str(tmp_path)]) == 2
+    _one_error_line(capsys, "info", tmp_path / "manifest.json", "no such file")
