@@ -310,3 +310,27 @@ def test_lhd_stands_on_the_floor_at_the_start(intersection):
     assert len(touching) >= 3  # on the floor (a rigid frame rests on three where it twists)
     hinge_z = data.qpos[2] - 0.875
     assert hinge_z == pytest.approx(xyz[2], abs=0.05)
+
+
+def test_lhd_drives_the_right_turn(intersection):
+    """The paper's Fig. 7 route: the machine follows the drivable path through the junction
+    to the goal without touching a wall."""
+    from lhd_mujoco.drive_demo import drive_route
+
+    g = RouteGraph.load(intersection.route_json)
+    layout = synth.LAYOUTS["intersection"]
+    route = g.path(
+        g.nearest_node(layout.start, kind="end"), g.nearest_node(layout.goal, kind="end")
+    )
+    xy = route.drivable_xy(radius=7.0)
+    a = int(np.argmin(np.linalg.norm(xy - layout.start, axis=1)))
+    b = int(np.argmin(np.linalg.norm(xy - layout.goal, axis=1)))
+    report = drive_route(
+        intersection.tunnel_xml,
+        xy[a : b + 1],
+        speed=1.6,
+        z=route.point_at(route.project(layout.start))[0][2],
+        max_time=120,
+    )
+    assert report.crash_steps == 0
+    assert report.progress > 0.95 * report.route_length

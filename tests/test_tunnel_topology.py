@@ -134,3 +134,19 @@ def test_skeleton_of_a_cross_with_a_niche():
     ends = sorted((round(n.xyz[0]), round(n.xyz[1])) for n in g.nodes.values() if n.kind == "end")
     assert ends[0][0] < 8 and ends[-1][0] > 72  # main drift ends
     assert sum(e.length for e in g.edges.values()) == pytest.approx(70 + 45, abs=6)
+
+
+def test_drivable_path_rounds_the_junction(tee):
+    route = tee.path(0, 3)
+    xy = route.drivable_xy(radius=7.0, spacing=0.25)
+    assert (
+        np.linalg.norm(xy[0] - [0.0, 0.0]) < 1e-6 and np.linalg.norm(xy[-1] - [30.0, -20.0]) < 1e-6
+    )
+    step = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    assert step.max() < 0.3
+    # the corner is cut by an arc of 7 m: its middle lies 7 (sqrt 2 - 1) m inside the corner
+    mid = xy[np.argmin(np.linalg.norm(xy - [30.0 - 2.05, -2.05], axis=1))]
+    assert np.linalg.norm(mid - [30.0, 0.0]) == pytest.approx(7.0 * (math.sqrt(2) - 1), abs=0.1)
+    heading = np.arctan2(np.diff(xy[:, 1]), np.diff(xy[:, 0]))
+    turn_rate = np.abs(np.diff(np.unwrap(heading))) / step[1:]
+    assert turn_rate.max() < 1 / 7.0 + 0.05  # never tighter than the radius

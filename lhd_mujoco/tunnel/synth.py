@@ -26,9 +26,11 @@ from pathlib import Path
 import numpy as np
 
 #: Bump when the generated clouds change: cached scans of another version are regenerated.
-SYNTH_VERSION = 1
+SYNTH_VERSION = 3
 
 Floor = Callable[[np.ndarray, np.ndarray], np.ndarray]
+#: Half width [m] of an open end's cut across its drift (so it cuts its own drift only).
+CUT_HALF_WIDTH = 6.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,6 +47,9 @@ class Drift:
     """Floor to crown [m]."""
     wall_height: float = 3.1
     """Floor to spring line [m]: vertical walls below, an elliptic arch above."""
+    fillet: float | None = None
+    """Radius [m] of the rounded corners where this drift meets the ones before it (default:
+    the layout's ``fillet``)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,7 +62,8 @@ class Layout:
     floor: Floor
     """True floor height z(x, y) [m] before debris and ponding."""
     cuts: tuple[tuple[tuple[float, float], tuple[float, float]], ...]
-    """Open ends: (point, outward direction) in plan; nothing beyond is scanned."""
+    """Open ends: (point, outward direction) in plan; nothing beyond is scanned within
+    :data:`CUT_HALF_WIDTH` of the point across the cut."""
     walks: tuple[tuple[tuple[float, float], ...], ...]
     """The operator's walks (plan polylines) [m]."""
     fillet: float
@@ -140,6 +146,7 @@ LAYOUTS: dict[str, Layout] = {
                 "goal",
                 ((40.0, -45.0), (40.0 + 27.0 * _H30[0], -45.0 + 27.0 * _H30[1])),
                 width=5.0,
+                fillet=7.0,
             ),
         ),
         floor=_network_floor,
@@ -151,7 +158,7 @@ LAYOUTS: dict[str, Layout] = {
             ((40.0, -45.0), (30.0, -45.0)),
             ((40.0, -45.0), (40.0 + 25.0 * _H30[0], -45.0 + 25.0 * _H30[1])),
         ),
-        fillet=7.0,
+        fillet=4.0,
         start=(8.0, 0.0),
         junctions=((40.0, 0.0), (40.0, -45.0)),
         goal=(40.0 + 22.0 * _H30[0], -45.0 + 22.0 * _H30[1]),
@@ -232,7 +239,8 @@ class _Scene:
             q = np.sqrt((rho / hw) ** 2 + (dz / rise) ** 2)
             grad = np.sqrt((rho / hw**2) ** 2 + (dz / rise**2) ** 2) / np.maximum(q, 1e-9)
             d = np.where(dz > 0, (q - 1.0) / np.maximum(grad, 1e-9), rho - hw)
-            out = d if out is None else _smin(out, d, self.layout.fillet)
+            k = self.layout.fillet if drift.fillet is None else drift.fillet
+            out = d if out is None else _smin(out, d, k)
         folds = np.sin(p @ self.fold_k.T + self.fold_phase) @ self.fold_amp
         return out + folds
 
@@ -358,7 +366,9 @@ def generate(name: str, density: float = 1.0) -> SynthCloud:
     pts = np.where(dust[:, None], origin + dirs * rng.uniform(0.8, 3.0, (len(pts), 1)), pts)
     keep = ~drop
     for (cx, cy), (nx, ny) in layout.cuts:  # open ends: the scan stops here
-        keep &= (pts[:, 0] - cx) * nx + (pts[:, 1] - cy) * ny <= 0.0
+        beyond = (pts[:, 0] - cx) * nx + (pts[:, 1] - cy) * ny > 0.0
+        aside = np.abs((pts[:, 0] - cx) * -ny + (pts[:, 1] - cy) * nx)
+        keep &= ~(beyond & (aside < CUT_HALF_WIDTH))
     incidence = np.abs(np.sum(dirs * _unit(pts - origin), axis=1))
     intensity = 40 + 150 * incidence * np.exp(-dist / 40.0) + 8 * rng.normal(size=len(pts))
     intensity = np.where(on_water, intensity * 0.3, intensity)

@@ -143,6 +143,31 @@ class Route:
         i = int(np.argmin(dist))
         return float(self._s[i] + t[i] * np.sqrt(den[i]))
 
+    def drivable_xy(self, radius: float = 7.0, spacing: float = 0.25) -> np.ndarray:
+        """The route as a plan path (N, 2) [m] a loader can follow: at each junction the
+        centre lines' corner is replaced by a circular arc of ``radius`` [m] tangent to both
+        drifts (smaller where the drifts are too short), points every ``spacing`` [m]."""
+        s = self.sample(spacing)
+        xy = np.array([self.point_at(float(v))[0][:2] for v in s])
+        for sj in self.node_distances[1:-1]:
+            h0, h1 = self.heading_at(sj - 3.0), self.heading_at(sj + 3.0)
+            turn = (h1 - h0 + math.pi) % (2 * math.pi) - math.pi
+            if abs(turn) < math.radians(10):
+                continue
+            half = math.tan(abs(turn) / 2)
+            d = min(radius * half, sj - 0.5, self.length - sj - 0.5)
+            r = d / half
+            a = self.point_at(sj - d)[0][:2]
+            centre = a + np.array([-math.sin(h0), math.cos(h0)]) * math.copysign(r, turn)
+            start = math.atan2(a[1] - centre[1], a[0] - centre[0])
+            n = max(int(abs(turn) * r / spacing), 2)
+            ang = start + np.linspace(0.0, turn, n)
+            arc = centre + r * np.column_stack([np.cos(ang), np.sin(ang)])
+            before, after = s < sj - d, s > sj + d
+            xy = np.vstack([xy[before], arc, xy[after]])
+            s = np.concatenate([s[before], np.linspace(sj - d, sj + d, n), s[after]])
+        return xy
+
     def sample(self, spacing: float) -> np.ndarray:
         """Distances [m] from 0 to the length, every ``spacing`` [m] (both ends included)."""
         n = max(math.ceil(self.length / spacing), 1)
