@@ -41,7 +41,7 @@ from lhd_mujoco.tunnel.params import DecomposeParams
 #: Decomposition cache (one ``.npz`` per surface + parameters); override with LHD_CACHE_DIR.
 CACHE_DIR = Path(os.environ.get("LHD_CACHE_DIR", REPO_DIR / ".cache" / "tunnel"))
 #: Bump when the hulls produced for the same input change.
-DECOMPOSE_VERSION = 2
+DECOMPOSE_VERSION = 3
 
 
 @dataclasses.dataclass

@@ -52,7 +52,22 @@ def render(
     verts, faces = _load_mesh(visual)
     written = [_top(verts, faces, graph, out / "top.png", size, mesh_dir.name)]
     os.environ.setdefault("MUJOCO_GL", "egl")
-    written += _mujoco_views(xml, verts, faces, graph, out, size)
+    try:
+        written += _mujoco_views(xml, verts, faces, graph, out, size)
+    except TunnelImportError:
+        if os.environ.get("LHD_RENDER_CHILD"):
+            raise
+        # MuJoCo picked its GL backend when first imported (here without a display): render
+        # in a fresh process with the headless EGL backend instead
+        import subprocess
+        import sys
+
+        env = {**os.environ, "MUJOCO_GL": "egl", "LHD_RENDER_CHILD": "1"}
+        cmd = [sys.executable, "-m", "lhd_mujoco.tunnel.render", str(mesh_dir), str(out)]
+        child = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+        if child.returncode:
+            raise TunnelImportError(xml, child.stderr.strip().splitlines()[-1]) from None
+        written += [Path(line) for line in child.stdout.split() if line.endswith(".png")][1:]
     return written
 
 
@@ -230,3 +245,10 @@ def _mujoco_views(
         written.append(path)
     renderer.close()
     return written
+
+
+if __name__ == "__main__":  # python -m lhd_mujoco.tunnel.render MESH_DIR [OUT_DIR]
+    import sys
+
+    for png in render(sys.argv[1], sys.argv[2] if len(sys.argv) > 2 else None):
+        print(png)
