@@ -334,3 +334,20 @@ def test_lhd_drives_the_right_turn(intersection):
     )
     assert report.crash_steps == 0
     assert report.progress > 0.95 * report.route_length
+
+
+def test_clearance_with_the_box_outline(intersection):
+    """The fallback vehicle (oriented boxes of the machine's outline) agrees: it fits."""
+    from lhd_mujoco.tunnel.params import QualityParams
+
+    g = RouteGraph.load(intersection.route_json)
+    zs = np.concatenate([e.polyline for e in g.edges.values()])
+    tree = cKDTree(zs[:, :2])
+
+    def floor_z(xy):
+        return zs[tree.query(np.asarray(xy)[:, :2])[1], 2]
+
+    box = quality.clearance(intersection.tunnel_xml, g, floor_z, QualityParams(vehicle="box"))
+    assert box["vehicle"] == "box"
+    assert box["placements"] == intersection.manifest["quality"]["clearance"]["placements"]
+    assert box["touching"] == 0

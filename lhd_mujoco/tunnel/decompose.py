@@ -404,6 +404,7 @@ def _coacd_hulls(
 ) -> list[Hull]:
     kw = dict(
         threshold=params.coacd_threshold,
+        max_convex_hull=params.coacd_max_hulls,
         preprocess_mode="off",
         resolution=params.coacd_resolution,
         mcts_iterations=params.coacd_mcts_iterations,

@@ -168,13 +168,16 @@ class DecomposeParams:
     """Walls reach this far [m] below the drivable floor: no gap at the wall foot."""
     max_depth: int = 10
     """Most halvings of one patch."""
-    coacd_threshold: float = 0.05
-    """CoACD concavity threshold (relative to the slab size), ``method = "coacd"`` only."""
-    coacd_resolution: int = 400
+    coacd_threshold: float = 0.2
+    """CoACD concavity threshold (relative to the slab's size), ``method = "coacd"`` only.
+    CoACD's default 0.05 cuts a thin 3 m slab into ~100 hulls in up to 90 s."""
+    coacd_max_hulls: int = 8
+    """Most hulls CoACD may make of one slab."""
+    coacd_resolution: int = 200
     """CoACD sampling resolution."""
-    coacd_mcts_iterations: int = 40
+    coacd_mcts_iterations: int = 20
     """CoACD tree-search iterations."""
-    coacd_mcts_nodes: int = 10
+    coacd_mcts_nodes: int = 8
     """CoACD tree-search nodes."""
     workers: int = 0
     """Processes for CoACD (0: one per CPU core)."""

@@ -382,7 +382,7 @@ class _Vehicle:
 def _box_scene(tunnel_xml: str | Path) -> mujoco.MjModel:
     spec = mujoco.MjSpec()
     frame = spec.worldbody.add_frame()
-    spec.attach(mujoco.MjSpec.from_file(str(tunnel_xml)), frame=frame, prefix="")
+    spec.attach(mujoco.MjSpec.from_file(str(tunnel_xml)), frame=frame, prefix="tunnel/")
     for name, x0, x1 in (("clearance_rear", -BOX_REAR, 0.0), ("clearance_front", 0.0, BOX_FRONT)):
         body = spec.worldbody.add_body(name=name, mocap=True)
         g = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX)
