@@ -414,17 +414,33 @@ def _coacd_hulls(
         decimate=False,
         seed=params.seed,
     )
-    jobs = [(*_slab(shell, tri), kw) for tri in patches]
+    # small patches are convex enough as they are; CoACD gets the rest (it can crash a
+    # worker on a degenerate slab: then that chunk falls back to the shell hulls)
+    small = [tri for tri in patches if len(tri) < 8]
+    large = [tri for tri in patches if len(tri) >= 8]
+    _init_worker(shell)
+    hulls = [Hull(v, f) for tri in small for v, f, _ in _leaf_hulls(tri)]
     workers = params.workers or os.cpu_count() or 1
-    hulls: list[Hull] = []
+    chunk = max(1, len(large) // (8 * workers))
+    groups = [large[i : i + chunk] for i in range(0, len(large), chunk)]
     with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
-        results = pool.map(_coacd_one, jobs, chunksize=max(1, len(jobs) // (8 * workers)))
-        for parts in _progress(list(results), progress, "coacd"):
+        futures = [pool.submit(_coacd_group, [(*_slab(shell, t), kw) for t in g]) for g in groups]
+        for group, fut in _progress(list(zip(groups, futures, strict=True)), progress, "coacd"):
+            try:
+                parts = fut.result()
+            except concurrent.futures.process.BrokenProcessPool:
+                parts = None
+            if parts is None:
+                hulls += [Hull(v, f) for tri in group for v, f, _ in _leaf_hulls(tri)]
+                continue
             for v, _f in parts:
                 if len(v) >= 4:
-                    ch = _convex_hull(v)
-                    hulls.append(_as_hull(ch, v))
+                    hulls.append(_as_hull(_convex_hull(v), v))
     return hulls
+
+
+def _coacd_group(jobs: list[tuple]) -> list[tuple[np.ndarray, np.ndarray]]:
+    return [part for job in jobs for part in _coacd_one(job)]
 
 
 # --- cache -----------------------------------------------------------------------------------
