@@ -95,12 +95,12 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(args.scenes) - set(SCENES))
     if unknown:
         parser.error(f"unknown scene(s) {', '.join(unknown)} (choose from {', '.join(SCENES)})")
-    print(f"lhd_mujoco tunnel import benchmark, {os.cpu_count()} CPU cores")
     if args.one:  # a child: one scene, so peak memory is this scene's alone
         row = bench(args.scenes[0], Path(args.one))
         if row:
             print("ROW " + json.dumps(row))
         return 0
+    print(f"lhd_mujoco tunnel import benchmark, {os.cpu_count()} CPU cores")
     rows = []
     with tempfile.TemporaryDirectory(prefix="lhd-bench-") as tmp:
         for name in args.scenes or SCENES:
