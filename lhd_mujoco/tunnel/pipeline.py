@@ -41,7 +41,7 @@ from lhd_mujoco.tunnel.params import ImportParams
 MANIFEST_FORMAT = "lhd_mujoco.tunnel_manifest"
 MANIFEST_VERSION = 1
 #: Bump when the import's output for the same input and parameters changes.
-PIPELINE_VERSION = 2
+PIPELINE_VERSION = 3
 
 
 @dataclasses.dataclass
@@ -314,7 +314,8 @@ def _run(
         figures["clearance"] = _quality.clearance(
             out / "tunnel.xml", graph, floor.height_at, params.quality
         )
-        figures["surface_to_scan"] = _surface_to_scan(radar, flat, floor)
+        real = flat[: len(flat) - flat_counts["floor_points_added"]]  # not the new floor
+        figures["surface_to_scan"] = _surface_to_scan(radar, real, floor)
         info["passed"] = all(figures[k]["pass"] for k in ("fidelity", "leaks", "clearance"))
 
     files = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
@@ -424,7 +425,8 @@ def _is_capped(floor: _floor.FloorModel, xy: np.ndarray, direction: np.ndarray) 
 def _surface_to_scan(
     radar: _mesh.Surface, points: np.ndarray, floor: _floor.FloorModel
 ) -> dict[str, Any]:
-    """Distance from the (cleaned, flattened) scan points to the scanned surface mesh [m]."""
+    """Distance [m] from the scan points the surface was built from (cleaned, clutter and
+    low debris removed, the new floor points not counted) to the surface mesh."""
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
