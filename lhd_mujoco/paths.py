@@ -17,6 +17,8 @@ MESHES_DIR = Path(os.environ.get("LHD_MESHES_DIR", REPO_DIR / "meshes"))
 RUNS_DIR = Path(os.environ.get("LHD_RUNS_DIR", REPO_DIR / "runs"))
 #: Synthetic scans written by ``lhd tunnel synth``.
 SCANS_DIR = Path(os.environ.get("LHD_SCANS_DIR", REPO_DIR / "data" / "scans"))
+#: Caches of expensive intermediate results (the tunnel decomposition), keyed by content hash.
+CACHE_DIR = Path(os.environ.get("LHD_CACHE_DIR", REPO_DIR / ".cache"))
 #: Third-party real scans, read in place and never copied into the repository.
 SHARED_DATA_DIR = Path(os.environ.get("LHD_SHARED_DATA", REPO_DIR.parent / "shared" / "data"))
 JINCHUAN_SCAN = SHARED_DATA_DIR / "jinchuan_drift_0421" / "2025-04-21-11-04-46.pcd"

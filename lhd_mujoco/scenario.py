@@ -86,8 +86,9 @@ def _resolve_procedural(cfg: ScenarioCfg, name: str) -> Scenario:
     return Scenario(cfg, tunnel, start, yaw, goal, mid, route, nodes, junctions)
 
 
-def _heading(route: PolylinePath, s: float) -> float:
-    a, b = route.point_at(s), route.point_at(s + 1.0)
+def _heading(route: PolylinePath, s: float, baseline: float = 4.0) -> float:
+    """Direction of the route at ``s`` over ``baseline`` metres (scanned centre lines wiggle)."""
+    a, b = route.point_at(s), route.point_at(s + baseline)
     return math.atan2(b[1] - a[1], b[0] - a[0])
 
 

@@ -27,19 +27,18 @@ import concurrent.futures
 import dataclasses
 import hashlib
 import os
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from lhd_mujoco.paths import REPO_DIR
+from lhd_mujoco import paths
 from lhd_mujoco.tunnel.floor import FloorModel
 from lhd_mujoco.tunnel.mesh import Surface, Volume
 from lhd_mujoco.tunnel.params import DecomposeParams
 
 #: Decomposition cache (one ``.npz`` per surface + parameters); override with LHD_CACHE_DIR.
-CACHE_DIR = Path(os.environ.get("LHD_CACHE_DIR", REPO_DIR / ".cache" / "tunnel"))
+CACHE_DIR = paths.CACHE_DIR / "tunnel"
 #: Bump when the hulls produced for the same input change.
 DECOMPOSE_VERSION = 3
 

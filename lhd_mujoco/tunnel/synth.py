@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 #: Bump when the generated clouds change: cached scans of another version are regenerated.
-SYNTH_VERSION = 3
+SYNTH_VERSION = 4
 
 Floor = Callable[[np.ndarray, np.ndarray], np.ndarray]
 #: Half width [m] of an open end's cut across its drift (so it cuts its own drift only).
@@ -119,7 +119,10 @@ LAYOUTS: dict[str, Layout] = {
         drifts=(
             Drift("main", ((-15.0, 0.0), (75.0, 0.0)), width=5.0),
             Drift("left", ((40.0, 0.0), (40.0, 13.5)), width=4.8),
-            Drift("right", ((40.0, 0.0), (40.0, -26.0)), width=5.0),
+            # the route's branch: its corners cut back 10 m, as mine intersections are splayed
+            # for the machines that turn there (a 10.8 m loader at full lock sweeps its bucket
+            # corner round 7.7 m): the loader turning right at 6 km/h clears them
+            Drift("right", ((40.0, 0.0), (40.0, -26.0)), width=5.0, fillet=10.0),
         ),
         floor=_flat_grade(-0.004, 0.01),
         cuts=(((0.0, 0.0), (-1.0, 0.0)), ((56.0, 0.0), (1.0, 0.0))),
@@ -140,13 +143,13 @@ LAYOUTS: dict[str, Layout] = {
         drifts=(
             Drift("main", ((-15.0, 0.0), (75.0, 0.0)), width=5.0),
             Drift("stub", ((40.0, 0.0), (40.0, 11.0)), width=4.8),
-            Drift("decline", ((40.0, 0.0), (40.0, -80.0)), width=5.0),
+            Drift("decline", ((40.0, 0.0), (40.0, -80.0)), width=5.0, fillet=10.0),
             Drift("west", ((40.0, -45.0), (28.0, -45.0)), width=4.8),
             Drift(
                 "goal",
                 ((40.0, -45.0), (40.0 + 27.0 * _H30[0], -45.0 + 27.0 * _H30[1])),
                 width=5.0,
-                fillet=7.0,
+                fillet=10.0,
             ),
         ),
         floor=_network_floor,

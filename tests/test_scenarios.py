@@ -1,0 +1,65 @@
+"""The bundled scenarios on the synthetic scans (built through the import pipeline, cached in
+meshes/): they resolve, the machine starts clear, the wall-follower drives the whole straight
+drift, and the TCB hand-over happens at the intersection."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lhd_mujoco.env import LhdTunnelEnv
+from lhd_mujoco.scenario import resolve_scenario, scenario_config
+from lhd_mujoco.tcb import TcbEnv
+
+BUNDLED = ("straight", "intersection", "network")
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_bundled_scenario_resolves_and_starts_clear(name: str) -> None:
+    scenario = resolve_scenario(scenario_config(name))
+    assert scenario.route is not None and scenario.route.length > 10.0
+    # the route runs from the start to the goal
+    assert np.linalg.norm(scenario.route.points[0] - scenario.start[:2]) < 1.0
+    assert np.linalg.norm(scenario.route.points[-1] - scenario.goal[:2]) < 1.0
+    env = LhdTunnelEnv(scenario=name, resolved=scenario, action_set="tcb")
+    _, info = env.reset(seed=0)
+    assert not info["crashed"]
+    assert info["distance_to_goal"] == pytest.approx(
+        float(np.linalg.norm(env.front_axle() - scenario.goal[:2])), abs=1e-6
+    )
+    # the route's decision points: one intersection, two on the network (the second one's
+    # splayed corners show in the route graph as two junction nodes 4 m apart)
+    on_route = [
+        j
+        for j in scenario.junctions
+        if scenario.route.project(j) > 0.0
+        and np.linalg.norm(scenario.route.points - j, axis=1).min() < 2.5
+    ]
+    assert len(on_route) >= {"straight": 0, "intersection": 1, "network": 2}[name]
+    assert len(scenario.junctions) >= {"straight": 0, "intersection": 1, "network": 2}[name]
+
+
+def test_wall_follower_drives_the_synthetic_straight_drift_end_to_end() -> None:
+    """Algorithm 1 alone, from the start to 6 m before the capped far end, on the scan."""
+    scenario = resolve_scenario(scenario_config("straight"))
+    env = LhdTunnelEnv(scenario="straight", resolved=scenario, action_set="tcb")
+    env.reset(seed=0)
+    far_end = 60.0  # the scan stops at x = 60 m, where the importer capped the drift
+    crashes, steps = 0, 0
+    while env.front_axle()[0] < far_end - 10.0 and steps < 60:
+        _, _, _, _, info = env.step_command(env.follower_command(), driver="follower")
+        crashes += info["crashed"]
+        steps += 1
+    assert crashes == 0
+    assert env.front_axle()[0] > far_end - 10.0  # the whole drift, not just to the goal
+    assert max(abs(math.degrees(s.articulation)) for s in env.history) <= 10.5
+
+
+def test_tcb_hands_over_at_the_intersection() -> None:
+    env = TcbEnv(scenario="intersection")
+    _, info = env.reset(seed=0)
+    junction = env.lhd.scenario.junctions[0]
+    assert info["follower_steps"] >= 10  # the wall-follower drove the approach
+    assert np.linalg.norm(env.lhd.front_axle() - junction) < 12.0
