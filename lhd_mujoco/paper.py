@@ -283,7 +283,7 @@ def main(
     t0 = time.perf_counter()
     plan = Plan.quick() if quick else Plan.full(seeds)
     specs = plan_runs(plan)
-    runs_dir = out_dir / "runs" if quick else paths.RUNS_DIR / "paper"
+    runs_dir = out_dir.parent / f"{out_dir.name}-runs" if quick else paths.RUNS_DIR / "paper"
     jobs = jobs or os.cpu_count() or 1
     log(
         f"lhd experiment paper: {len(specs)} runs ({'quick' if quick else 'full'}), "

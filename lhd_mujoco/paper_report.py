@@ -103,8 +103,8 @@ def manual_row(experiment: str) -> tuple[str, list[str], str]:
     a step that turns the articulation left or right shows as that turn, otherwise forward."""
     import math as m
 
-    from lhd_mujoco.experiment import load_experiment
     from lhd_mujoco.env import LhdTunnelEnv
+    from lhd_mujoco.experiment import load_experiment
 
     cfg = load_experiment(experiment)
     env = LhdTunnelEnv(cfg.env)
@@ -167,7 +167,8 @@ def write_report(
         f"{plan.window[1]} of every seed, pooled per group:\n"
     )
     add(
-        "| neurons | mean | std | min | median | max | mean per seed (95 % CI) | paper mean | paper std |"
+        "| neurons | mean | std | min | median | max | mean per seed (95 % CI) "
+        "| paper mean | paper std |"
     )
     add("|---|---|---|---|---|---|---|---|---|")
     a, b = plan.window
@@ -188,7 +189,7 @@ def write_report(
             else ""
         )
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.boxplot(box, labels=labels)
+    ax.boxplot(box, tick_labels=labels)
     ax.set_xlabel("hidden neurons")
     ax.set_ylabel(f"episode score, episodes {a}-{b}")
     ax.set_title("Hidden-layer sweep (cf. the paper's Fig. 13)")
@@ -268,7 +269,8 @@ def write_report(
         add(
             "\nNot every run converged by the criterion within its budget, so no time reduction "
             "is stated; the wall-clock of the whole budgets was "
-            f"{fmt_ci(total_wall['dqn'], 0)} s (DQN) and {fmt_ci(total_wall['tcb'], 0)} s (TCB-DQN).\n"
+            f"{fmt_ci(total_wall['dqn'], 0)} s (DQN) and "
+            f"{fmt_ci(total_wall['tcb'], 0)} s (TCB-DQN).\n"
         )
     fig, ax = plt.subplots(figsize=(8, 4))
     for label, name in (("dqn", "DQN (Eq. 8)"), ("tcb", "TCB-DQN (Eq. 9)")):
@@ -332,13 +334,13 @@ def write_report(
             convs.append(math.nan if c is None else float(c))
         n_ok = sum(math.isfinite(c) for c in convs)
         add(
-            f"| {name} | {fmt_ci(firsts[0], 0)} | {fmt_ci(firsts[1], 0)} | {fmt_ci(firsts[2], 0)} | "
-            f"{fmt_ci(convs, 0)} | {n_ok}/{len(convs)} |"
+            f"| {name} | {fmt_ci(firsts[0], 0)} | {fmt_ci(firsts[1], 0)} | "
+            f"{fmt_ci(firsts[2], 0)} | {fmt_ci(convs, 0)} | {n_ok}/{len(convs)} |"
         )
     p = PAPER["robustness"]
     add(
-        f"| paper, TCB-DQN | about {p['first_intersection']} | about {p['second_intersection']} | | "
-        f"about {p['converged']} | |"
+        f"| paper, TCB-DQN | about {p['first_intersection']} | "
+        f"about {p['second_intersection']} | | about {p['converged']} | |"
     )
     add(f"| paper, DQN | | never in {p['dqn_budget']} | | | |\n")
     fig, ax = plt.subplots(figsize=(8, 4))

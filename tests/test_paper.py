@@ -1,0 +1,55 @@
+"""The paper's experiments in quick mode (one seed, a few episodes), so the machinery cannot
+rot: every study runs, the report and its figures are written, and the results do not depend on
+how the runs were scheduled."""
+
+from __future__ import annotations
+
+import pytest
+
+from lhd_mujoco.paper import Plan, converged_at, main, plan_runs, run_all
+from lhd_mujoco.train import Run
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper") / "docs"
+    path = main(out, quick=True, jobs=2, ray_address=None, log=lambda *_: None)
+    return out, path
+
+
+def test_quick_mode_writes_the_report_and_figures(quick_report) -> None:
+    out, path = quick_report
+    text = path.read_text()
+    for heading in ("## 1. Hidden-layer sweep", "## 2. Turning", "## 3. Robustness"):
+        assert heading in text
+    assert "| neurons | mean |" in text and "manual (wall-follower)" in text
+    assert "paper" in text and "95 %" in text and "Versions:" in text
+    for fig in (
+        "sweep_boxplot",
+        "sweep_curves",
+        "turning_success",
+        "network_curves",
+        "network_trajectories",
+    ):
+        assert (out / "figures" / f"{fig}.png").stat().st_size > 5000, fig
+    assert not list(out.parent.glob(".docs.tmp*"))  # written aside and moved into place
+
+
+def test_runs_are_the_same_however_they_are_scheduled(quick_report, tmp_path) -> None:
+    out, _ = quick_report
+    specs = [s for s in plan_runs(Plan.quick()) if s.study == "turning"]
+    run_all(specs, tmp_path, jobs=1, ray_address=None, log=lambda *_: None)
+    for spec in specs:
+        mine = Run(tmp_path / spec.name).rows()
+        theirs = Run(out.parent / "docs-runs" / spec.name).rows()
+        strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]  # noqa: E731
+        assert strip(mine) == strip(theirs) and len(mine) == 6
+
+
+def test_convergence_criterion() -> None:
+    import numpy as np
+
+    s = np.array([0] * 30 + [1] * 40, dtype=float)
+    assert converged_at(s, window=20, level=0.8) == 26  # 16 of 20 from episode 26 on
+    assert converged_at(np.r_[s, np.zeros(20)], window=20) is None  # it fell back
+    assert converged_at(np.ones(10), window=20) is None  # too short to tell
