@@ -145,7 +145,8 @@ def execute(spec: RunSpec, runs_dir: str) -> dict[str, Any]:
     )
     root = Path(runs_dir) / spec.name
     t0 = time.perf_counter()
-    if Run(root).policy.is_file() and len(Run(root).rows()) == cfg.episodes:
+    done = Run(root)
+    if done.policy.is_file() and len(done.rows()) == cfg.episodes and done.experiment() == cfg:
         return {"name": spec.name, "root": str(root), "seconds": None, "cached": True}
     train(cfg, root, force=True, progress=False, record="none")
     return {

@@ -172,46 +172,83 @@ def write_report(
     )
     add("|---|---|---|---|---|---|---|---|---|")
     a, b = plan.window
-    box, labels = [], []
+    box, labels, seed_means = [], [], {}
     for n in plan.neurons:
         runs = _by(results, "sweep", f"h{n}")
         seed_scores = [rows_of[r["name"]]["return"][a : b + 1] for r in runs]
         pooled = np.concatenate(seed_scores) if seed_scores else np.zeros(0)
         box.append(pooled)
         labels.append(str(n))
+        seed_means[n] = [float(s.mean()) for s in seed_scores]
         p = PAPER["table4"].get(n)
         add(
             f"| {n} | {pooled.mean():.2f} | {pooled.std(ddof=1) if len(pooled) > 1 else 0:.2f} | "
             f"{pooled.min():.2f} | {np.median(pooled):.2f} | {pooled.max():.2f} | "
-            f"{fmt_ci([float(s.mean()) for s in seed_scores], 2)} | "
-            f"{p[0]:.2f} | {p[1]:.2f} |"
-            if p
-            else ""
+            f"{fmt_ci(seed_means[n], 2)} | " + (f"{p[0]:.2f} | {p[1]:.2f} |" if p else " | |")
         )
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax, axp) = plt.subplots(1, 2, figsize=(11, 4))
     ax.boxplot(box, tick_labels=labels)
     ax.set_xlabel("hidden neurons")
     ax.set_ylabel(f"episode score, episodes {a}-{b}")
-    ax.set_title("Hidden-layer sweep (cf. the paper's Fig. 13)")
+    ax.set_title(f"ours: {plan.seeds} seed(s) pooled")
+    paper_stats = [
+        {
+            "label": str(n),
+            "med": v[3],
+            "q1": v[0] - v[1],
+            "q3": v[0] + v[1],
+            "whislo": v[2],
+            "whishi": v[4],
+            "mean": v[0],
+            "fliers": [],
+        }
+        for n, v in PAPER["table4"].items()
+    ]
+    axp.bxp(paper_stats, showmeans=True)
+    axp.set_xlabel("hidden neurons")
+    axp.set_title("paper (Fig. 13 redrawn from Table 4)")
+    axp.text(
+        0.02,
+        0.02,
+        "box: mean ± std, whiskers: min-max, line: median, ▲: mean",
+        transform=axp.transAxes,
+        fontsize=8,
+    )
+    fig.suptitle("Hidden-layer sweep: scores of the final episodes")
     add(f"\n![sweep box plot]({_save(fig, figs / 'sweep_boxplot.png')})\n")
+    add(
+        "The paper's figure is a box plot of its single run per group; the right panel redraws "
+        "it from the statistics of its Table 4 (the paper gives no quartiles).\n"
+    )
     fig, ax = plt.subplots(figsize=(8, 4))
     for n in plan.neurons:
         runs = [rows_of[r["name"]] for r in _by(results, "sweep", f"h{n}")]
         mean, _ = _mean_curve(runs, "return")
         ax.plot(_smooth(mean), label=f"{n} neurons")
+    ax.axvspan(a, b, color="0.9", zorder=0, label=f"episodes {a}-{b}")
     ax.set_xlabel("episode")
     ax.set_ylabel("score (mean over seeds, 10-episode average)")
     ax.legend()
     ax.set_title("Training curves by hidden-layer size (cf. Fig. 12)")
     add(f"![sweep curves]({_save(fig, figs / 'sweep_curves.png')})\n")
-    best = max(plan.neurons, key=lambda n: float(np.mean(box[plan.neurons.index(n)])))
+    group_mean = {n: float(np.mean(box[i])) for i, n in enumerate(plan.neurons)}
+    best = max(plan.neurons, key=group_mean.__getitem__)
+    gap = max(group_mean.values()) - min(group_mean.values())
+    seed_spread = max((float(np.ptp(v)) for v in seed_means.values() if len(v) > 1), default=0.0)
     add(
-        f"The best group here has {best} neurons; the paper's Table 4 picks 15 (mean 3.08, "
-        "std 0.46). Why they differ: the paper's scores are single runs of one machine in one UE4 "
-        "drift, where a 4-16 point gap between groups is within what one seed does here; our "
-        "drift, start and goal differ, and our machine is a dynamic multibody model whose speed "
-        "builds up at 1 m/s², so the number of steps to the goal (the main term of Eq. 7) is not "
-        "theirs.\n"
+        f"The best group here has {best} neurons (mean {group_mean[best]:.2f}); the paper's "
+        "Table 4 picks 15 (mean 3.08, std 0.46). Why they differ: the groups' means here lie "
+        f"within {gap:.2f} points of each other, while one group's mean moves by up to "
+        f"{seed_spread:.2f} points from one seed to another, "
+        + (
+            "so the choice of group is decided by the seed as much as by the layer size; "
+            if seed_spread >= gap
+            else "so the layer size matters more than the seed; "
+        )
+        + "the paper's 18-point spread between groups comes from one run per group. Our "
+        "drift, start and goal also differ, and our machine is "
+        "a multibody model whose speed builds up at 1 m/s², so the number of steps to the goal "
+        "(the main term of Eq. 7) is not theirs.\n"
     )
     h15 = _by(results, "sweep", "h15") or _by(results, "sweep", f"h{plan.neurons[-1]}")
     if h15:
@@ -273,11 +310,16 @@ def write_report(
             f"{fmt_ci(total_wall['tcb'], 0)} s (TCB-DQN).\n"
         )
     fig, ax = plt.subplots(figsize=(8, 4))
-    for label, name in (("dqn", "DQN (Eq. 8)"), ("tcb", "TCB-DQN (Eq. 9)")):
+    pt = PAPER["turning"]
+    for label, name, paper_ep in (
+        ("dqn", "DQN (Eq. 8)", pt["dqn_converged"]),
+        ("tcb", "TCB-DQN (Eq. 9)", pt["tcb_converged"]),
+    ):
         runs = [rows_of[r["name"]] for r in _by(results, "turning", label)]
         if runs:
             mean, _ = _mean_curve(runs, "success")
-            ax.plot(_smooth(mean, 20), label=name)
+            (line,) = ax.plot(_smooth(mean, 20), label=name)
+            ax.axvline(paper_ep, ls=":", color=line.get_color(), label=f"paper: {name} stable")
     ax.set_xlabel("episode")
     ax.set_ylabel("success rate (20-episode average, mean over seeds)")
     ax.set_ylim(-0.05, 1.05)
@@ -289,12 +331,20 @@ def write_report(
         if runs:
             add(f"Final training episodes, {label.upper()}, seed 0 (cf. Table {table}):\n")
             add(_actions_table(_last_episodes(runs[0]["root"])) + "\n")
+    reach = {
+        label: [float(rows_of[r["name"]]["progress"].max()) for r in _by(results, "turning", label)]
+        for label in ("dqn", "tcb")
+    }
     add(
         "Why they differ: the paper's TCB scores count only the agent's steps (Table 7: four "
         "steps and +20 give 16); ours sum every step's reward into the agent's transitions, as the "
         "hand-over requires, so the `agent_return` column of `episodes.csv` is the comparable "
-        "score. Our machine turns on real tyres with a 5.6 m front-axle radius at full lock "
-        "inside 5 m drifts, so the turn leaves less room than the paper's kinematic model did.\n"
+        f"score. The furthest any episode got along the route was {fmt_ci(reach['dqn'], 1)} m "
+        f"with DQN and {fmt_ci(reach['tcb'], 1)} m with TCB-DQN (mean over seeds). Our machine "
+        "turns on real tyres, with a 5.6 m front-axle radius at full lock and a rear frame that "
+        "swings wide, inside 5 m drifts: one wrong one-second decision in the turn puts a frame "
+        "on the wall and ends the episode, which the paper's kinematic UE4 model, moved by "
+        "coordinate transforms, did not have to learn.\n"
     )
 
     # --- 3. robustness -------------------------------------------------------------------------
@@ -349,6 +399,21 @@ def write_report(
         if runs:
             mean, _ = _mean_curve(runs, "return")
             ax.plot(_smooth(mean, 20), label=name)
+    for key, what in (
+        ("first_intersection", "1st"),
+        ("second_intersection", "2nd"),
+        ("converged", "converged"),
+    ):
+        ax.axvline(p[key], ls=":", color="0.4")
+        ax.text(
+            p[key],
+            0.98,
+            f" paper: {what}",
+            transform=ax.get_xaxis_transform(),
+            fontsize=8,
+            va="top",
+            rotation=90,
+        )
     ax.set_xlabel("episode")
     ax.set_ylabel("score (20-episode average, mean over seeds)")
     ax.legend()
@@ -370,11 +435,18 @@ def write_report(
         )
         add(f"![network trajectories](figures/{path.name})\n")
         add("Blue: the wall-follower drove; yellow: the DQN decided (as in the paper's Fig. 17).\n")
+    decay = load_experiment("tcb_dqn_network").dqn.epsilon_decay
     add(
-        "Why they differ: the paper reports one training run; the episode numbers depend on the "
-        "exploration schedule (ours decays epsilon over 1,500 decisions) and on how far apart the "
-        "intersections are, which in our synthetic network differs from the paper's scanned "
-        "one.\n"
+        "Why they differ: the paper reports one training run and no exploration schedule; "
+        f"ours decays epsilon over {decay:,} agent decisions, and the episode at which a "
+        "junction is first passed follows from that schedule and from how many decisions each "
+        "junction takes. Our synthetic network is not the paper's scanned mine: its "
+        f"intersections lie {junction_s[1] - junction_s[0]:.0f} m apart along the route "
+        "(the LHD is 10.8 m long and its rear frame swings wide in a turn), and pure DQN must "
+        "also learn to drive the straight drifts that the wall-follower drives for TCB-DQN.\n"
+        if len(junction_s) > 1
+        else "Why they differ: the route graph of this network shows fewer than two junctions "
+        "on the route, so the stages cannot be compared.\n"
     )
     out.mkdir(parents=True, exist_ok=True)
     path = out / "results.md"
