@@ -22,7 +22,7 @@ import platform
 import shutil
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -166,32 +166,35 @@ def run_all(
 ) -> list[dict[str, Any]]:
     """Every run, on local processes or on Ray; the order of ``specs`` is kept."""
     runs_dir.mkdir(parents=True, exist_ok=True)
+    out: list[dict[str, Any]] = [{}] * len(specs)
+    finished = 0
+
+    def done(i: int, result: dict[str, Any]) -> None:
+        nonlocal finished
+        out[i], finished = result, finished + 1
+        took = "cached" if result["cached"] else f"{result['seconds']:.0f} s"
+        log(f"  [{finished}/{len(specs)}] {result['name']} ({took})")
+
     if ray_address:
         import ray
 
         ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
         remote = ray.remote(num_cpus=1)(execute)
-        futures = [remote.remote(s, str(runs_dir)) for s in specs]
-        out = []
-        for i, f in enumerate(futures):
-            out.append(ray.get(f))
-            log(f"  [{i + 1}/{len(specs)}] {out[-1]['name']}")
-        return out
-    if jobs <= 1:
-        out = []
+        pending = {remote.remote(s, str(runs_dir)): i for i, s in enumerate(specs)}
+        while pending:
+            (ref,), _ = ray.wait(list(pending), num_returns=1)
+            done(pending.pop(ref), ray.get(ref))
+    elif jobs <= 1:
         for i, s in enumerate(specs):
-            out.append(execute(s, str(runs_dir)))
-            log(f"  [{i + 1}/{len(specs)}] {s.name}")
-        return out
-    import multiprocessing as mp
+            done(i, execute(s, str(runs_dir)))
+    else:
+        import multiprocessing as mp
 
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(execute, s, str(runs_dir)) for s in specs]
-        out = []
-        for i, f in enumerate(futures):
-            out.append(f.result())
-            log(f"  [{i + 1}/{len(specs)}] {out[-1]['name']}")
-        return out
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(execute, s, str(runs_dir)): i for i, s in enumerate(specs)}
+            for f in as_completed(futures):
+                done(futures[f], f.result())
+    return out
 
 
 # --- analysis --------------------------------------------------------------------------------

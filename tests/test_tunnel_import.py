@@ -166,6 +166,23 @@ def test_quality_thresholds(name, straight, intersection):
     assert result.quality_passed
 
 
+def test_coacd_decomposition(straight, tmp_path):
+    """CoACD (``--preset coacd``) on the same scan: its hulls are kept for a patch only where
+    they keep to the tolerance, so the tunnel meets the same quality figures."""
+    from lhd_mujoco import paths
+    from lhd_mujoco.tunnel.params import load_params
+
+    params = load_params("coacd")
+    res = import_tunnel(paths.SCANS_DIR / "straight.ply", tmp_path / "s", params, progress=False)
+    d, q = res.manifest["decomposition"], res.manifest["quality"]
+    assert d["method"] == "coacd" and 0 < d["coacd_kept"] <= 1
+    dp = params.decompose
+    assert d["max_intrusion_m"] <= max(dp.tolerance, dp.far_tolerance) / 2 + 1e-9
+    assert q["fidelity"]["p95"] <= 0.30 and q["leaks"]["leaking"] == 0
+    assert q["clearance"]["touching"] == 0 and res.quality_passed
+    assert res.manifest["counts"]["hulls"] != straight.manifest["counts"]["hulls"]
+
+
 def test_quality_recomputed_from_the_files(intersection):
     g = RouteGraph.load(intersection.route_json)
     figures = quality.fidelity_and_leaks(intersection.tunnel_xml, g, ImportParams().quality)

@@ -15,8 +15,9 @@ Two guarantees follow from the construction and are checked again by :mod:`quali
 * **Fidelity.** A hull enters the open space by at most ``tolerance`` [m].
 
 ``method = "coacd"`` instead runs CoACD (Wei et al. 2022) on each patch's closed rock slab, in a
-process pool. It is far slower (seconds per slab) and its hulls are only approximately
-covering; the quality figures tell how it did.
+process pool, and keeps its hulls for a patch where they stand proud of the wall by no more than
+the tolerance (elsewhere the patch gets the shell hulls). It is far slower (seconds per slab)
+and its hulls are only approximately covering; the quality figures tell how it did.
 
 Results are cached by content hash under :data:`CACHE_DIR`.
 """
@@ -40,7 +41,7 @@ from lhd_mujoco.tunnel.params import DecomposeParams
 #: Decomposition cache (one ``.npz`` per surface + parameters); override with LHD_CACHE_DIR.
 CACHE_DIR = paths.CACHE_DIR / "tunnel"
 #: Bump when the hulls produced for the same input change.
-DECOMPOSE_VERSION = 3
+DECOMPOSE_VERSION = 5
 
 
 @dataclasses.dataclass
@@ -59,9 +60,11 @@ class Decomposition:
     floor_triangles: np.ndarray
     """(T,) bool: surface triangles that are floor (the height field replaces them)."""
     max_intrusion: float
-    """Largest measured stand-off of a hull into the open space [m] (shell method)."""
+    """Largest measured stand-off of a hull into the open space [m]."""
     method: str
     cached: bool = False
+    coacd_kept: float | None = None
+    """coacd method: the fraction of the patches given to CoACD whose CoACD hulls were kept."""
 
     @property
     def vertex_count(self) -> int:
@@ -97,18 +100,18 @@ def decompose(
     key = _cache_key(surface, floor, is_floor, centre_lines + route_lines, params)
     cached = _load_cache(key)
     if cached is not None:
-        hulls, intrusion = cached
-        return Decomposition(hulls, is_floor, intrusion, params.method, cached=True)
+        hulls, intrusion, kept = cached
+        return Decomposition(hulls, is_floor, intrusion, params.method, True, kept)
 
     shell = _Shell(surface, floor, volume, is_floor, params, route_lines)
     patches = shell.patches(centre_lines)
+    kept = None
     if params.method == "coacd":
-        hulls = _coacd_hulls(shell, patches, params, progress)
-        intrusion = float("nan")
+        hulls, intrusion, kept = _coacd_hulls(shell, patches, params, progress)
     else:
         hulls, intrusion = _shell_hulls(shell, patches, params, progress)
-    _save_cache(key, hulls, intrusion)
-    return Decomposition(hulls, is_floor, intrusion, params.method)
+    _save_cache(key, hulls, intrusion, kept)
+    return Decomposition(hulls, is_floor, intrusion, params.method, coacd_kept=kept)
 
 
 _WORKER: _Shell | None = None
@@ -400,7 +403,8 @@ def _coacd_one(args: tuple) -> list[tuple[np.ndarray, np.ndarray]]:
 
 def _coacd_hulls(
     shell: _Shell, patches: list[np.ndarray], params: DecomposeParams, progress: bool
-) -> list[Hull]:
+) -> tuple[list[Hull], float, float]:
+    """The hulls, their largest intrusion [m] and the fraction of CoACD patches kept."""
     kw = dict(
         threshold=params.coacd_threshold,
         max_convex_hull=params.coacd_max_hulls,
@@ -413,12 +417,18 @@ def _coacd_hulls(
         decimate=False,
         seed=params.seed,
     )
-    # small patches are convex enough as they are; CoACD gets the rest (it can crash a
-    # worker on a degenerate slab: then that chunk falls back to the shell hulls)
+    # small patches are convex enough as they are; CoACD gets the rest. Its hulls for a patch
+    # are kept when none stands proud of the wall by more than the shell hulls may (the same
+    # tolerance); otherwise, and where CoACD crashes a worker on a degenerate slab, that patch
+    # gets the shell hulls.
     small = [tri for tri in patches if len(tri) < 8]
     large = [tri for tri in patches if len(tri) >= 8]
     _init_worker(shell)
-    hulls = [Hull(v, f) for tri in small for v, f, _ in _leaf_hulls(tri)]
+    hulls, intrusion, kept = [], 0.0, 0
+    for tri in small:
+        for v, f, err in _leaf_hulls(tri):
+            hulls.append(Hull(v, f))
+            intrusion = max(intrusion, err)
     workers = params.workers or os.cpu_count() or 1
     chunk = max(1, len(large) // (8 * workers))
     groups = [large[i : i + chunk] for i in range(0, len(large), chunk)]
@@ -426,20 +436,32 @@ def _coacd_hulls(
         futures = [pool.submit(_coacd_group, [(*_slab(shell, t), kw) for t in g]) for g in groups]
         for group, fut in _progress(list(zip(groups, futures, strict=True)), progress, "coacd"):
             try:
-                parts = fut.result()
+                per_patch = fut.result()
             except concurrent.futures.process.BrokenProcessPool:
-                parts = None
-            if parts is None:
-                hulls += [Hull(v, f) for tri in group for v, f, _ in _leaf_hulls(tri)]
-                continue
-            for v, _f in parts:
-                if len(v) >= 4:
-                    hulls.append(_as_hull(_convex_hull(v), v))
-    return hulls
+                per_patch = [[] for _ in group]
+            for tri, parts in zip(group, per_patch, strict=True):
+                patch_hulls, err, ok = _checked_coacd(shell, tri, parts)
+                hulls += patch_hulls
+                intrusion, kept = max(intrusion, err), kept + ok
+    return hulls, intrusion, kept / max(len(large), 1)
 
 
-def _coacd_group(jobs: list[tuple]) -> list[tuple[np.ndarray, np.ndarray]]:
-    return [part for job in jobs for part in _coacd_one(job)]
+def _checked_coacd(
+    shell: _Shell, tri: np.ndarray, parts: list[tuple[np.ndarray, np.ndarray]]
+) -> tuple[list[Hull], float, bool]:
+    """CoACD's hulls of one patch if they keep to the tolerance, else the shell hulls; with
+    their largest intrusion [m] and whether CoACD's were kept."""
+    probe, normals, _ = shell.points(tri)
+    hulls = [_convex_hull(v) for v, _ in parts if len(v) >= 4]
+    err = max((_intrusion(ch, probe, normals) for ch in hulls), default=np.inf)
+    if err <= shell.tol_tri[tri].min() / 2:
+        return [_as_hull(ch, ch.points) for ch in hulls], err, True
+    leaves = _leaf_hulls(tri)
+    return [Hull(v, f) for v, f, _ in leaves], max(e for *_, e in leaves), False
+
+
+def _coacd_group(jobs: list[tuple]) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+    return [_coacd_one(job) for job in jobs]
 
 
 # --- cache -----------------------------------------------------------------------------------
@@ -468,7 +490,7 @@ def _cache_key(
     return h.hexdigest()[:32]
 
 
-def _load_cache(key: str) -> tuple[list[Hull], float] | None:
+def _load_cache(key: str) -> tuple[list[Hull], float, float | None] | None:
     path = CACHE_DIR / f"hulls-{key}.npz"
     if not path.is_file():
         return None
@@ -478,12 +500,13 @@ def _load_cache(key: str) -> tuple[list[Hull], float] | None:
             verts = np.split(z["vertices"], np.cumsum(nv)[:-1])
             faces = np.split(z["faces"], np.cumsum(nf)[:-1])
             intrusion = float(z["intrusion"])
+            kept = float(z["kept"]) if "kept" in z else None
     except (OSError, KeyError, ValueError):
         return None
-    return [Hull(v, f) for v, f in zip(verts, faces, strict=True)], intrusion
+    return [Hull(v, f) for v, f in zip(verts, faces, strict=True)], intrusion, kept
 
 
-def _save_cache(key: str, hulls: list[Hull], intrusion: float) -> None:
+def _save_cache(key: str, hulls: list[Hull], intrusion: float, kept: float | None) -> None:
     try:
         CACHE_DIR.mkdir(parents=True, exist_ok=True)
         tmp = CACHE_DIR / f".hulls-{key}.{os.getpid()}.npz"
@@ -494,6 +517,7 @@ def _save_cache(key: str, hulls: list[Hull], intrusion: float) -> None:
             nv=np.array([len(h.vertices) for h in hulls]),
             nf=np.array([len(h.faces) for h in hulls]),
             intrusion=np.array(intrusion),
+            **({} if kept is None else {"kept": np.array(kept)}),
         )
         tmp.replace(CACHE_DIR / f"hulls-{key}.npz")
     except OSError:

@@ -41,7 +41,7 @@ from lhd_mujoco.tunnel.params import ImportParams
 MANIFEST_FORMAT = "lhd_mujoco.tunnel_manifest"
 MANIFEST_VERSION = 1
 #: Bump when the import's output for the same input and parameters changes.
-PIPELINE_VERSION = 3
+PIPELINE_VERSION = 4
 
 
 @dataclasses.dataclass
@@ -363,6 +363,7 @@ def _run(
             "max_intrusion_m": None
             if not np.isfinite(dec.max_intrusion)
             else round(dec.max_intrusion, 4),
+            "coacd_kept": None if dec.coacd_kept is None else round(dec.coacd_kept, 3),
             "cached": dec.cached,
         },
         "route_graph": {
