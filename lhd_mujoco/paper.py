@@ -76,7 +76,7 @@ class Plan:
 
     @classmethod
     def full(cls, seeds: int = 5) -> Plan:
-        return cls(seeds, 141, 600, 300, 2400, 1200)
+        return cls(seeds, 141, 600, 300, 1200, 1200)
 
     @classmethod
     def quick(cls) -> Plan:
