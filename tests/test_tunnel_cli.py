@@ -107,3 +107,24 @@ def test_info_and_render(tmp_path, capsys):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     assert run(["tunnel", "info", str(tmp_path)]) == 2
     _one_error_line(capsys, "info", tmp_path / "manifest.json", "no such file")
+
+
+def test_parallel_imports_build_once(tmp_path):
+    """Two processes importing the same scan into the same folder at once (parallel training
+    runs that need one tunnel): one builds it, the other waits and is served the result."""
+    import os
+    import subprocess
+    import sys
+
+    scan = write_xyz(tmp_path / "t.xyz", tube_points(length=20.0))
+    out = tmp_path / "meshes" / "t"
+    cmd = [sys.executable, "-m", "lhd_mujoco.cli", "tunnel", "import", str(scan), "-o", str(out)]
+    env = {**os.environ, "LHD_CACHE_DIR": str(tmp_path / "cache")}
+    procs = [
+        subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        for _ in range(2)
+    ]
+    outputs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outputs
+    assert sorted("(cached)" in o for o, _ in outputs) == [False, True]
+    assert sorted(p.name for p in out.parent.iterdir()) == ["t"]  # no temporary folder left

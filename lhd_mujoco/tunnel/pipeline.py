@@ -200,29 +200,51 @@ def import_tunnel(
         _pc.read_scan(scan, params.load)  # raises the right error (missing, directory)
     source_sha = _sha256(scan)
     key = cache_key(source_sha, params)
-    if not force:
-        hit = _cached(out, key)
-        if hit is not None and not (strict and not _result(out, hit, True).quality_passed):
-            if progress:
-                print(f"[tunnel {tunnel_id}] up to date (cached): {out}", file=sys.stderr)
-            return _result(out, hit, cached=True)
+    with _exclusive(out):  # parallel runs that need the same tunnel build it once
+        if not force:
+            hit = _cached(out, key)
+            if hit is not None and not (strict and not _result(out, hit, True).quality_passed):
+                if progress:
+                    print(f"[tunnel {tunnel_id}] up to date (cached): {out}", file=sys.stderr)
+                return _result(out, hit, cached=True)
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}-{time.time_ns() % 10**9}"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.parent / f".{out.name}.tmp-{os.getpid()}-{time.time_ns() % 10**9}"
+        try:
+            tmp.mkdir()
+            manifest = _run(scan, tmp, tunnel_id, params, progress, source_sha, key)
+            if strict:
+                q = manifest["quality"]
+                failed = [k for k in ("fidelity", "leaks", "clearance") if not q[k]["pass"]]
+                if failed:
+                    raise TunnelImportError(
+                        scan, f"quality below its thresholds: {', '.join(failed)}"
+                    )
+            _install(tmp, out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        return _result(out, manifest, cached=False)
+
+
+@contextlib.contextmanager
+def _exclusive(target: Path) -> Iterator[None]:
+    """Hold an inter-process lock on ``target`` (a file under ``paths.CACHE_DIR/locks``, so
+    nothing appears beside the output); a no-op where ``fcntl`` is missing."""
     try:
-        tmp.mkdir()
-        manifest = _run(scan, tmp, tunnel_id, params, progress, source_sha, key)
-        if strict:
-            failed = [
-                k for k in ("fidelity", "leaks", "clearance") if not manifest["quality"][k]["pass"]
-            ]
-            if failed:
-                raise TunnelImportError(scan, f"quality below its thresholds: {', '.join(failed)}")
-        _install(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return _result(out, manifest, cached=False)
+        import fcntl
+    except ImportError:  # not POSIX
+        yield
+        return
+    locks = paths.CACHE_DIR / "locks"
+    locks.mkdir(parents=True, exist_ok=True)
+    name = hashlib.sha1(str(target.resolve()).encode()).hexdigest()[:16]
+    with open(locks / f"{name}.lock", "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _install(tmp: Path, out: Path) -> None:
@@ -459,6 +481,7 @@ def ensure_synthetic_tunnel(
             name, f"unknown synthetic scene (known: {', '.join(_synth.SCENE_NAMES)})"
         )
     scan = paths.SCANS_DIR / f"{name}.ply"
-    if not _synth.is_current(scan, name):
-        _synth.synthesize(name, scan)
+    with _exclusive(scan):
+        if not _synth.is_current(scan, name):
+            _synth.synthesize(name, scan)
     return import_tunnel(scan, paths.MESHES_DIR / name, params=params, progress=progress)
