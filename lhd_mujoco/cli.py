@@ -200,7 +200,11 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--quick", action="store_true", help="one seed, a few episodes")
     ex.add_argument("--seeds", type=int, default=5)
     ex.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
-    ex.add_argument("--ray", metavar="ADDRESS", help="run on a Ray cluster (pip install .[ray])")
+    ex.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run on a Ray cluster: auto, ray://HOST:PORT or local (pip install -e .[test,ray])",
+    )
     ex.add_argument("--out", help="report folder (default docs/, or runs/paper-quick with --quick)")
     ex.set_defaults(func=_experiment)
 
