@@ -32,6 +32,20 @@ ARROWS = {
 EVAL_SEED = 1_000_000
 
 
+def actions_table(
+    rows: list[tuple[str, list[str], list[str]]], tail: tuple[str, ...] = ("score",)
+) -> str:
+    """A Markdown table of episodes' actions as the paper's Tables 5-7 draw them: one row of
+    (label, action names, trailing cells) per episode, "/" after an episode's last step."""
+    width = max((len(acts) for _, acts, _ in rows), default=0)
+    cols = ["episode", *(f"step {i + 1}" for i in range(width)), *tail]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for label, acts, cells in rows:
+        steps = [ARROWS.get(a, a) for a in acts] + ["/"] * (width - len(acts))
+        lines.append("| " + " | ".join([label, *steps, *cells]) + " |")
+    return "\n".join(lines)
+
+
 def articulation_reversals(articulations: list[float], tolerance: float = math.radians(1.0)) -> int:
     """How often the steering changes direction (left to right or back) over an episode."""
     reversals, direction, last = 0, 0, None
@@ -72,19 +86,20 @@ class EvalReport:
 
     def table(self) -> str:
         """A Markdown table like the paper's Tables 5-7."""
-        width = max((len(e["actions"]) for e in self.episodes), default=0)
-        head = "| episode | " + " | ".join(f"step {i + 1}" for i in range(width))
-        head += " | score | outcome |\n|---|" + "---|" * (width + 2)
-        lines = [head]
-        for e in self.episodes:
-            cells = [ARROWS.get(a, a) for a in e["actions"]] + ["/"] * (width - len(e["actions"]))
-            outcome = "goal" if e["success"] else "crash" if e["crash"] else "time out"
-            lines.append(
-                f"| {e['episode']} | "
-                + " | ".join(cells)
-                + f" | {e['agent_return']:.2f} | {outcome} |"
-            )
-        return "\n".join(lines)
+        return actions_table(
+            [
+                (
+                    str(e["episode"]),
+                    e["actions"],
+                    [
+                        f"{e['agent_return']:.2f}",
+                        "goal" if e["success"] else "crash" if e["crash"] else "time out",
+                    ],
+                )
+                for e in self.episodes
+            ],
+            tail=("score", "outcome"),
+        )
 
     def lines(self) -> list[str]:
         s = self.summary

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from lhd_mujoco.evaluate import actions_table
 from lhd_mujoco.paper import (
     PAPER,
     Plan,
@@ -58,26 +59,7 @@ def _smooth(x: np.ndarray, w: int = 10) -> np.ndarray:
     return np.convolve(x, np.ones(w) / w, mode="valid")
 
 
-def _actions_table(rows: list[tuple[str, list[str], str]]) -> str:
-    arrows = {
-        "forward": "↑",
-        "backward": "↓",
-        "left": "←",
-        "right": "→",
-        "increase": "←",
-        "decrease": "→",
-        "hold": "·",
-    }
-    width = max((len(a) for _, a, _ in rows), default=1)
-    head = "| episode | " + " | ".join(f"step {i + 1}" for i in range(width)) + " | score |"
-    lines = [head, "|---|" + "---|" * (width + 1)]
-    for name, acts, score in rows:
-        cells = [arrows.get(a, a) for a in acts] + ["/"] * (width - len(acts))
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {score} |")
-    return "\n".join(lines)
-
-
-def _last_episodes(root: str, n: int = 10) -> list[tuple[str, list[str], str]]:
+def _last_episodes(root: str, n: int = 10) -> list[tuple[str, list[str], list[str]]]:
     from lhd_mujoco.train import Run
 
     logs = Run(Path(root)).episode_logs()[-n:]
@@ -86,7 +68,7 @@ def _last_episodes(root: str, n: int = 10) -> list[tuple[str, list[str], str]]:
     for log in logs:
         acts = [names[a] for a in log.actions if a is not None]
         score = sum(s.reward for s in log.steps if s.driver == "agent")
-        out.append((str(log.episode), acts, f"{score:.2f}"))
+        out.append((str(log.episode), acts, [f"{score:.2f}"]))
     return out
 
 
@@ -98,7 +80,7 @@ def _action_names(root: str) -> list[str]:
     return [a.name.lower() if a is not None else "hold" for a in ACTION_SETS[cfg.env.action_set]]
 
 
-def manual_row(experiment: str) -> tuple[str, list[str], str]:
+def manual_row(experiment: str) -> tuple[str, list[str], list[str]]:
     """The wall-follower's drive of a scenario, as the paper's DQN actions ("manual" row):
     a step that turns the articulation left or right shows as that turn, otherwise forward."""
     import math as m
@@ -122,7 +104,7 @@ def manual_row(experiment: str) -> tuple[str, list[str], str]:
         if term or trunc:
             break
     outcome = "" if info["goal_reached"] else " (did not reach the goal)"
-    return "manual (wall-follower)", acts, f"{score:.2f}{outcome}"
+    return "manual (wall-follower)", acts, [f"{score:.2f}{outcome}"]
 
 
 def write_report(
@@ -256,7 +238,7 @@ def write_report(
             "Final training episodes of the 15-neuron group, seed 0 (cf. Table 5); the first row "
             "is the wall-follower driving the same scenario:\n"
         )
-        add(_actions_table([manual_row("dqn_straight"), *_last_episodes(h15[0]["root"])]) + "\n")
+        add(actions_table([manual_row("dqn_straight"), *_last_episodes(h15[0]["root"])]) + "\n")
 
     # --- 2. turning ----------------------------------------------------------------------------
     add(
@@ -330,7 +312,7 @@ def write_report(
         runs = _by(results, "turning", label)
         if runs:
             add(f"Final training episodes, {label.upper()}, seed 0 (cf. Table {table}):\n")
-            add(_actions_table(_last_episodes(runs[0]["root"])) + "\n")
+            add(actions_table(_last_episodes(runs[0]["root"])) + "\n")
     reach = {
         label: [float(rows_of[r["name"]]["progress"].max()) for r in _by(results, "turning", label)]
         for label in ("dqn", "tcb")
