@@ -1,0 +1,140 @@
+#!/usr/bin/env python3
+"""Can TCB-DQN's actions pass a scenario's junctions at all? An exhaustive search, not learning.
+
+From the scenario's start, every sequence of the agent's TCB decisions (decrease or increase the
+articulation by one step, each held for the decision period; the wall-follower drives wherever
+the radar pattern holds) is tried by depth-first search on copies of the environment, pruning
+sequences that crash and states already seen (front axle within 0.2 m, headings and articulation
+within 2 degrees, speed within 0.1 m/s). It prints how far along the route the best sequence
+gets, which junctions some sequence passes (front axle 5 m beyond), and one sequence that reaches
+the goal if any does. For comparison it drives the same route with the continuous pure-pursuit
+controller along the route's drivable path (junction corners as arcs): if that passes where no
+TCB sequence does, the discrete actions, not the tunnel, stop the machine.
+
+    .venv/bin/python tools/tcb_reachability.py [--scenario network] [--max-nodes 20000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+import time
+
+import numpy as np
+
+from lhd_mujoco.drive_demo import drive_route
+from lhd_mujoco.experiment import inner
+from lhd_mujoco.tcb import TcbEnv
+
+
+def _progress(env) -> float:
+    """Distance of the front axle along the scenario's route [m]."""
+    lhd = inner(env)
+    return lhd.scenario.route.project(lhd.front_axle()[:2])
+
+
+def _key(env) -> tuple:
+    lhd = inner(env)
+    d, h = lhd.data, lhd.handles
+    fx, fy = lhd.front_axle()[:2]
+    return (
+        round(fx / 0.2),
+        round(fy / 0.2),
+        round(math.degrees(h.front_heading(d)) / 2),
+        round(math.degrees(h.rear_heading(d)) / 2),
+        round(math.degrees(h.articulation(d)) / 2),
+        round(h.wheel_speed(d) / 0.1),
+    )
+
+
+def search(env, max_nodes: int) -> dict:
+    """Depth-first search over the agent's decisions from ``env`` (already reset)."""
+    model = inner(env).model
+    seen: set[tuple] = set()
+    best = {"progress": _progress(env), "sequence": []}
+    goal: list[int] | None = None
+    nodes = 0
+    stack: list[tuple[object, list[int]]] = [(env, [])]
+    while stack and nodes < max_nodes and goal is None:
+        node, seq = stack.pop()
+        for action in range(env.action_space.n):
+            child = copy.deepcopy(node, {id(model): model})  # share the (read-only) model
+            _, _, terminated, truncated, info = child.step(action)
+            nodes += 1
+            s = [*seq, action]
+            progress = _progress(child)
+            if progress > best["progress"]:
+                best = {"progress": progress, "sequence": s}
+            if info["goal_reached"]:
+                goal = s
+                break
+            if terminated or truncated:
+                continue
+            k = _key(child)
+            if k not in seen:
+                seen.add(k)
+                stack.append((child, s))
+    return {"nodes": nodes, "best": best, "goal": goal, "exhausted": not stack}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", default="network")
+    parser.add_argument("--max-nodes", type=int, default=20000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+
+    t0 = time.perf_counter()
+    env = TcbEnv(scenario=args.scenario)
+    env.reset(seed=args.seed)
+    lhd = inner(env)
+    route = lhd.scenario.route
+    junctions = sorted(
+        route.project(j)
+        for j in lhd.scenario.junctions
+        if np.linalg.norm(np.asarray(j) - route.points, axis=1).min() < 3.0
+    )
+    start = _progress(env)
+    print(
+        f"scenario {args.scenario}: route {route.length:.1f} m, junctions at "
+        + ", ".join(f"{s:.1f} m" for s in junctions)
+        + f" along it; the wall-follower hands over first at {start:.1f} m"
+    )
+    res = search(env, args.max_nodes)
+    far = res["best"]["progress"]
+    print(
+        f"TCB search: {res['nodes']} decisions tried in {time.perf_counter() - t0:.0f} s"
+        f" ({'every distinct state explored' if res['exhausted'] else 'stopped early'})"
+    )
+    for i, s in enumerate(junctions, 1):
+        print(f"  junction {i} ({s:.1f} m): {'passed' if far > s + 5.0 else 'never passed'}")
+    print(f"  furthest along the route: {far:.1f} m, by {res['best']['sequence']}")
+    print(f"  goal: {'reached by ' + str(res['goal']) if res['goal'] else 'never reached'}")
+
+    # the continuous controller on the tunnel's drivable path (corners as 7 m arcs)
+    from pathlib import Path
+
+    from lhd_mujoco.tunnel.topology import RouteGraph
+
+    graph = RouteGraph.load(Path(lhd.scenario.tunnel).parent / "route.json")
+    start_xy, goal_xy = lhd.scenario.start[:2], lhd.scenario.goal[:2]
+    path = graph.path(
+        graph.nearest_node(start_xy, kind="end"), graph.nearest_node(goal_xy, kind="end")
+    )
+    xy = path.drivable_xy(radius=7.0)
+    a = int(np.argmin(np.linalg.norm(xy - start_xy, axis=1)))
+    b = int(np.argmin(np.linalg.norm(xy - goal_xy, axis=1)))
+    t1 = time.perf_counter()
+    rep = drive_route(
+        lhd.scenario.tunnel, xy[a : b + 1], speed=1.6, z=float(lhd.scenario.start[2]), max_time=200
+    )
+    print(
+        f"pure pursuit on the drivable path: {rep.progress:.1f} of {rep.route_length:.1f} m, "
+        f"{rep.crash_steps} crash steps, max articulation {rep.max_articulation:.1f} deg "
+        f"({time.perf_counter() - t1:.0f} s)"
+    )
+
+
+if __name__ == "__main__":
+    main()
