@@ -219,13 +219,19 @@ def fmt_ci(values: list[float], digits: int = 1) -> str:
     return f"{m:.{digits}f}" if math.isnan(h) else f"{m:.{digits}f} ± {h:.{digits}f}"
 
 
-def converged_at(success: np.ndarray, window: int = 20, level: float = 0.8) -> int | None:
+def converged_at(
+    success: np.ndarray, window: int = 20, level: float = 0.8, to_the_end: bool = False
+) -> int | None:
     """The convergence criterion: the first episode from which the success rate over the next
-    ``window`` episodes is at least ``level`` and stays so to the end of training."""
+    ``window`` episodes is at least ``level`` (with ``to_the_end``, and stays so to the end of
+    training: the stricter "stable" reading)."""
     if len(success) < window:
         return None
     rate = np.convolve(success, np.ones(window) / window, mode="valid")
-    ok = rate >= level
+    ok = rate >= level - 1e-9
+    if not to_the_end:
+        hit = np.flatnonzero(ok)
+        return int(hit[0]) if len(hit) else None
     if not ok[-1]:
         return None
     bad = np.flatnonzero(~ok)

@@ -22,7 +22,10 @@ from lhd_mujoco.paper import (
     versions,
 )
 
-CONVERGENCE = "the first episode from which the success rate over the next 20 episodes is at least 80 % and stays so to the end of training"  # noqa: E501
+CONVERGENCE = (
+    "the first episode from which the success rate over the next 20 episodes is at least 80 % "
+    '("stable to the end" adds that it stays so to the end of training)'
+)
 
 
 def _plt():
@@ -57,6 +60,54 @@ def _smooth(x: np.ndarray, w: int = 10) -> np.ndarray:
     if len(x) < w:
         return x
     return np.convolve(x, np.ones(w) / w, mode="valid")
+
+
+def _first(values: list[float], budget: int) -> str:
+    """An episode number across seeds: mean ± CI, how many seeds got there, or never."""
+    k = sum(math.isfinite(v) for v in values)
+    if k == 0:
+        return f"never in {budget}"
+    text = fmt_ci(values, 0)
+    return text if k == len(values) else f"{text} ({k}/{len(values)} seeds)"
+
+
+def _reachability(figures: Path, tunnel: Path) -> str:
+    """The search of ``tools/tcb_reachability.py`` on this network, if it was run on it."""
+    import json
+
+    how = (
+        "Whether TCB's actions can pass a junction at all is a question for a search, not for "
+        "training: `tools/tcb_reachability.py --scenario network --json docs/reachability.json` "
+        "tries every sequence of agent decisions on copies of the environment (pruning crashes "
+        "and states already seen) and drives the route with the continuous pure-pursuit "
+        "controller for comparison"
+    )
+    key = json.loads((tunnel / "manifest.json").read_text())["cache_key"]
+    if not figures.is_file() or json.loads(figures.read_text())["tunnel_cache_key"] != key:
+        return how + "; it has not been run on this tunnel.\n"
+    f = json.loads(figures.read_text())
+    passed = [i + 1 for i, ok in enumerate(f["junctions_passed"]) if ok]
+    never = [i + 1 for i, ok in enumerate(f["junctions_passed"]) if not ok]
+    pursuit = f["pursuit"]
+    text = (
+        how
+        + f". On this network it {'explored every distinct state' if f['exhausted'] else 'stopped'}"
+        f" after {f['decisions_tried']:,} decisions ({f['seconds'] / 60:.0f} min): "
+        + (f"some sequence passes intersection {', '.join(map(str, passed))}" if passed else "")
+        + (", " if passed and never else "")
+        + (f"none passes intersection {', '.join(map(str, never))}" if never else "")
+        + f" (the furthest gets {f['furthest_m']:.1f} m along the route); pure pursuit on the "
+        f"drivable path gets {pursuit['progress_m']:.1f} of {pursuit['route_length_m']:.1f} m "
+        f"with {pursuit['crash_steps']} crash steps and at most "
+        f"{pursuit['max_articulation_deg']:.0f}° of articulation."
+    )
+    if never and pursuit["crash_steps"] == 0:
+        text += (
+            " So the tunnel is drivable and the limit is the hand-over: TCB gives the agent "
+            "control only where the radar pattern breaks, and from there 20° one-second steps "
+            "cannot bring the articulation round in time for the sharper second curve."
+        )
+    return text + "\n"
 
 
 def _last_episodes(root: str, n: int = 10) -> list[tuple[str, list[str], list[str]]]:
@@ -253,20 +304,24 @@ def write_report(
     conv: dict[str, list[float]] = {}
     wall: dict[str, list[float]] = {}
     total_wall: dict[str, list[float]] = {}
+    stable: dict[str, list[float]] = {}
     for label in ("dqn", "tcb"):
-        conv[label], wall[label], total_wall[label] = [], [], []
+        conv[label], wall[label], total_wall[label], stable[label] = [], [], [], []
         for r in _by(results, "turning", label):
             rows = rows_of[r["name"]]
             c = converged_at(rows["success"])
             conv[label].append(math.nan if c is None else float(c))
+            st = converged_at(rows["success"], to_the_end=True)
+            stable[label].append(math.nan if st is None else float(st))
             cum = np.cumsum(rows["wall_time"])
             wall[label].append(math.nan if c is None else float(cum[min(c, len(cum) - 1)]))
             total_wall[label].append(float(cum[-1]))
     add(
         "| | episodes to convergence | wall-clock to convergence [s] | seeds converged | "
-        "final success rate (last 20) | paper |"
+        "stable to the end from | final success rate (last 20) | paper |"
     )
-    add("|---|---|---|---|---|---|")
+    add("|---|---|---|---|---|---|---|")
+    budget = {"dqn": plan.turning_dqn_episodes, "tcb": plan.turning_tcb_episodes}
     for label, name, paper in (
         ("dqn", "DQN", "about 450 episodes"),
         ("tcb", "TCB-DQN", "about 100 episodes; 77 % less time"),
@@ -275,14 +330,23 @@ def write_report(
         final = [float(rows_of[r["name"]]["success"][-20:].mean()) for r in runs]
         ok = sum(math.isfinite(c) for c in conv[label])
         add(
-            f"| {name} | {fmt_ci(conv[label], 0)} | {fmt_ci(wall[label], 0)} | {ok}/{len(runs)} | "
-            f"{fmt_ci(final, 2)} | {paper} |"
+            f"| {name} | {_first(conv[label], budget[label])} | {fmt_ci(wall[label], 0)} | "
+            f"{ok}/{len(runs)} | {_first(stable[label], budget[label])} | {fmt_ci(final, 2)} | "
+            f"{paper} |"
         )
     md_dqn, md_tcb = ci95(wall["dqn"])[0], ci95(wall["tcb"])[0]
+    all_dqn = ci95(total_wall["dqn"])[0]
     if math.isfinite(md_dqn) and math.isfinite(md_tcb) and md_dqn > 0:
         add(
             f"\nTraining time to convergence is {100 * (1 - md_tcb / md_dqn):.0f} % shorter with "
             "TCB-DQN (the paper: 77 %).\n"
+        )
+    elif math.isfinite(md_tcb) and not math.isfinite(md_dqn) and all_dqn > 0:
+        add(
+            f"\nTCB-DQN converged (where it did) after {md_tcb:.0f} s on average; DQN did not "
+            f"converge within its whole {budget['dqn']}-episode budget ({all_dqn:.0f} s on "
+            f"average), so TCB-DQN saves at least {100 * (1 - md_tcb / all_dqn):.0f} % of the "
+            "training time (the paper: 77 %).\n"
         )
     else:
         add(
@@ -352,9 +416,16 @@ def write_report(
         "converged | seeds converged |"
     )
     add("|---|---|---|---|---|---|")
-    for label, name in (("tcb", "TCB-DQN"), ("dqn", "DQN")):
+    furthest: dict[str, list[float]] = {}
+    for label, name, budget in (
+        ("tcb", "TCB-DQN", plan.network_tcb_episodes),
+        ("dqn", "DQN", plan.network_dqn_episodes),
+    ):
         firsts = [[], [], []]
         convs = []
+        furthest[name] = [
+            float(rows_of[r["name"]]["progress"].max()) for r in _by(results, "robustness", label)
+        ]
         for r in _by(results, "robustness", label):
             rows = rows_of[r["name"]]
             for k, s in enumerate(junction_s[:2]):
@@ -366,8 +437,9 @@ def write_report(
             convs.append(math.nan if c is None else float(c))
         n_ok = sum(math.isfinite(c) for c in convs)
         add(
-            f"| {name} | {fmt_ci(firsts[0], 0)} | {fmt_ci(firsts[1], 0)} | "
-            f"{fmt_ci(firsts[2], 0)} | {fmt_ci(convs, 0)} | {n_ok}/{len(convs)} |"
+            f"| {name} | "
+            + " | ".join(_first(v, budget) for v in (*firsts, convs))
+            + f" | {n_ok}/{len(convs)} |"
         )
     p = PAPER["robustness"]
     add(
@@ -417,6 +489,14 @@ def write_report(
         )
         add(f"![network trajectories](figures/{path.name})\n")
         add("Blue: the wall-follower drove; yellow: the DQN decided (as in the paper's Fig. 17).\n")
+    if len(junction_s) > 1:
+        add(
+            f"The furthest any episode got along the {route.length:.0f} m route (front axle; "
+            f"the intersections are at {junction_s[0]:.0f} m and {junction_s[1]:.0f} m): "
+            + "; ".join(f"{k} {fmt_ci(v, 1)} m" for k, v in furthest.items())
+            + " (mean over seeds).\n"
+        )
+    add(_reachability(out / "reachability.json", Path(lhd.scenario.tunnel).parent))
     decay = load_experiment("tcb_dqn_network").dqn.epsilon_decay
     add(
         "Why they differ: the paper reports one training run and no exploration schedule; "

@@ -51,5 +51,10 @@ def test_convergence_criterion() -> None:
 
     s = np.array([0] * 30 + [1] * 40, dtype=float)
     assert converged_at(s, window=20, level=0.8) == 26  # 16 of 20 from episode 26 on
-    assert converged_at(np.r_[s, np.zeros(20)], window=20) is None  # it fell back
+    assert converged_at(s, window=20, level=0.8, to_the_end=True) == 26
+    fell_back = np.r_[s, np.zeros(20)]
+    assert converged_at(fell_back, window=20) == 26  # it got there...
+    assert converged_at(fell_back, window=20, to_the_end=True) is None  # ...but did not stay
+    wobble = np.r_[s, [0] * 5, [1] * 40]  # a dip below 80 %, then stable again
+    assert converged_at(wobble, window=20, to_the_end=True) == 71  # 4 of the 5 misses in 20
     assert converged_at(np.ones(10), window=20) is None  # too short to tell

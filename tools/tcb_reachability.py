@@ -12,20 +12,28 @@ controller along the route's drivable path (junction corners as arcs): if that p
 TCB sequence does, the discrete actions, not the tunnel, stop the machine.
 
     .venv/bin/python tools/tcb_reachability.py [--scenario network] [--max-nodes 20000]
+        [--json docs/reachability.json]
+
+With ``--json`` the figures are also written there (``lhd experiment paper`` quotes that file in
+its report when the tunnel it was measured on is still the one in ``meshes/``).
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import json
 import math
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
 from lhd_mujoco.drive_demo import drive_route
 from lhd_mujoco.experiment import inner
 from lhd_mujoco.tcb import TcbEnv
+from lhd_mujoco.tunnel.topology import RouteGraph
 
 
 def _progress(env) -> float:
@@ -83,6 +91,7 @@ def main() -> None:
     parser.add_argument("--scenario", default="network")
     parser.add_argument("--max-nodes", type=int, default=20000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = parser.parse_args()
 
     t0 = time.perf_counter()
@@ -113,10 +122,6 @@ def main() -> None:
     print(f"  goal: {'reached by ' + str(res['goal']) if res['goal'] else 'never reached'}")
 
     # the continuous controller on the tunnel's drivable path (corners as 7 m arcs)
-    from pathlib import Path
-
-    from lhd_mujoco.tunnel.topology import RouteGraph
-
     graph = RouteGraph.load(Path(lhd.scenario.tunnel).parent / "route.json")
     start_xy, goal_xy = lhd.scenario.start[:2], lhd.scenario.goal[:2]
     path = graph.path(
@@ -134,6 +139,33 @@ def main() -> None:
         f"{rep.crash_steps} crash steps, max articulation {rep.max_articulation:.1f} deg "
         f"({time.perf_counter() - t1:.0f} s)"
     )
+    if args.json:
+        manifest = json.loads((Path(lhd.scenario.tunnel).parent / "manifest.json").read_text())
+        figures = {
+            "scenario": args.scenario,
+            "tunnel_cache_key": manifest["cache_key"],
+            "route_length_m": route.length,
+            "junctions_m": junctions,
+            "first_handover_m": start,
+            "decisions_tried": res["nodes"],
+            "exhausted": res["exhausted"],
+            "seconds": time.perf_counter() - t0,
+            "junctions_passed": [far > s + 5.0 for s in junctions],
+            "furthest_m": far,
+            "furthest_sequence": res["best"]["sequence"],
+            "goal_sequence": res["goal"],
+            "pursuit": {
+                "progress_m": rep.progress,
+                "route_length_m": rep.route_length,
+                "crash_steps": rep.crash_steps,
+                "max_articulation_deg": rep.max_articulation,
+            },
+        }
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.json.with_name(f".{args.json.name}.tmp")
+        tmp.write_text(json.dumps(figures, indent=1) + "\n")
+        os.replace(tmp, args.json)
+        print(f"written: {args.json}")
 
 
 if __name__ == "__main__":
