@@ -295,10 +295,9 @@ def main(
     specs = plan_runs(plan)
     runs_dir = out_dir.parent / f"{out_dir.name}-runs" if quick else paths.RUNS_DIR / "paper"
     jobs = jobs or os.cpu_count() or 1
-    log(
-        f"lhd experiment paper: {len(specs)} runs ({'quick' if quick else 'full'}), "
-        f"{'Ray at ' + ray_address if ray_address else f'{jobs} local processes'} -> {runs_dir}"
-    )
+    where = f"on Ray at {ray_address}" if ray_address else f"{jobs} local processes at a time"
+    log(f"lhd experiment paper: {len(specs)} runs ({'quick' if quick else 'full'}), {where}")
+    log(f"  runs: {runs_dir}")
     results = run_all(specs, runs_dir, jobs, ray_address, log)
     for spec, result in zip(specs, results, strict=True):
         result["spec"] = spec
@@ -316,6 +315,7 @@ def main(
         runtime=time.perf_counter() - t0,
         quick=quick,
         command=_command(quick, jobs, ray_address, seeds),
+        where=where,
     )
     if out_dir.exists():
         shutil.rmtree(out_dir)

@@ -159,7 +159,13 @@ def manual_row(experiment: str) -> tuple[str, list[str], list[str]]:
 
 
 def write_report(
-    plan: Plan, results: list[dict[str, Any]], out: Path, runtime: float, quick: bool, command: str
+    plan: Plan,
+    results: list[dict[str, Any]],
+    out: Path,
+    runtime: float,
+    quick: bool,
+    command: str,
+    where: str,
 ) -> Path:
     plt = _plt()
     figs = out / "figures"
@@ -178,9 +184,15 @@ def write_report(
         )
         + ".\n"
     )
+    rows_of = {r["name"]: load_rows(r["root"]) for r in results}
+    training = sum(float(rows["wall_time"].sum()) for rows in rows_of.values())
+    reused = sum(bool(r.get("cached")) for r in results)
     add(
-        f"Runs: {len(results)}; seeds per group: {plan.seeds}; runtime {runtime / 60:.1f} min "
-        f"on {versions()['machine']}. Versions: "
+        f"Runs: {len(results)}; seeds per group: {plan.seeds}. Training took "
+        f"{training / 60:.0f} min of process time in all (the runs' own wall-clocks, "
+        f"{where}); this invocation took {runtime / 60:.1f} min"
+        + (f", reusing {reused} finished runs" if reused else "")
+        + f", on {versions()['machine']}. Versions: "
         + ", ".join(f"{k} {v}" for k, v in versions().items() if k != "machine")
         + ".\n"
     )
@@ -189,7 +201,6 @@ def write_report(
         "overrides listed per study; each writes `runs/paper/<study>-<label>-seed<s>/` "
         "(CSV, TensorBoard, policy). Intervals are 95 % t intervals across seeds.\n"
     )
-    rows_of = {r["name"]: load_rows(r["root"]) for r in results}
 
     # --- 1. hidden-layer sweep ---------------------------------------------------------------
     add("## 1. Hidden-layer sweep (Sec. 3.1.1, Tables 3-5, Figs. 12-13)\n")
@@ -447,31 +458,49 @@ def write_report(
         f"about {p['second_intersection']} | | about {p['converged']} | |"
     )
     add(f"| paper, DQN | | never in {p['dqn_budget']} | | | |\n")
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, (ax, axs) = plt.subplots(1, 2, figsize=(12, 4))
     for label, name in (("tcb", "TCB-DQN (Eq. 10)"), ("dqn", "DQN (Eq. 10)")):
         runs = [rows_of[r["name"]] for r in _by(results, "robustness", label)]
         if runs:
-            mean, _ = _mean_curve(runs, "return")
-            ax.plot(_smooth(mean, 20), label=name)
-    for key, what in (
-        ("first_intersection", "1st"),
-        ("second_intersection", "2nd"),
-        ("converged", "converged"),
-    ):
-        ax.axvline(p[key], ls=":", color="0.4")
-        ax.text(
-            p[key],
-            0.98,
-            f" paper: {what}",
-            transform=ax.get_xaxis_transform(),
-            fontsize=8,
-            va="top",
-            rotation=90,
-        )
-    ax.set_xlabel("episode")
-    ax.set_ylabel("score (20-episode average, mean over seeds)")
-    ax.legend()
-    ax.set_title("Two-intersection network (cf. Fig. 16)")
+            best = np.stack([np.maximum.accumulate(r["progress"]) for r in runs])
+            mean, _ = _mean_curve(runs, "progress")
+            (line,) = ax.plot(_smooth(mean, 20), label=f"{name}, 20-episode average")
+            ax.plot(
+                best.mean(axis=0),
+                color=line.get_color(),
+                ls="--",
+                lw=1,
+                label=f"{name}, furthest so far",
+            )
+            score, _ = _mean_curve(runs, "return")
+            axs.plot(_smooth(score, 20), label=name)
+    for k, s in enumerate(junction_s[:2], 1):
+        ax.axhline(s + 5.0, color="0.6", lw=0.8)
+        ax.text(0, s + 5.0, f" intersection {k} passed", fontsize=8, va="bottom")
+    for a_ in (ax, axs):
+        for key, what in (
+            ("first_intersection", "1st"),
+            ("second_intersection", "2nd"),
+            ("converged", "converged"),
+        ):
+            a_.axvline(p[key], ls=":", color="0.4")
+            a_.text(
+                p[key],
+                0.98,
+                f" paper: {what}",
+                transform=a_.get_xaxis_transform(),
+                fontsize=8,
+                va="top",
+                rotation=90,
+            )
+        a_.set_xlabel("episode")
+    ax.set_ylabel("distance along the route [m] (mean over seeds)")
+    ax.set_title("progress along the route")
+    ax.legend(fontsize=8, loc="center right")
+    axs.set_ylabel("score (20-episode average, mean over seeds)")
+    axs.set_title("score (cf. Fig. 16)")
+    axs.legend(fontsize=8)
+    fig.suptitle("Two-intersection network")
     add(f"![network curves]({_save(fig, figs / 'network_curves.png')})\n")
     tcb = _by(results, "robustness", "tcb")
     if tcb:
