@@ -417,11 +417,7 @@ def write_report(
     env = make_env(load_experiment("tcb_dqn_network"))
     lhd = inner(env)
     route = lhd.scenario.route
-    junction_s = sorted(
-        route.project(j)
-        for j in lhd.scenario.junctions
-        if np.linalg.norm(np.asarray(j) - route.points, axis=1).min() < 3.0
-    )
+    junction_s = lhd.scenario.junctions_along_route()
     add(
         "| | 1st intersection first passed | 2nd intersection first passed | goal first reached | "
         "converged | seeds converged |"

@@ -48,6 +48,18 @@ class Scenario:
     route_nodes: np.ndarray  # (K, 2) route-graph nodes along the route (junctions, ends) [m]
     junctions: np.ndarray  # (J, 2) intersections of the tunnel [m]
 
+    def junctions_along_route(self, within: float = 3.0) -> list[float]:
+        """Distances along the route [m] of the intersections it passes (those within
+        ``within`` [m] of it), in order."""
+        if self.route is None:
+            return []
+        pts = self.route.points
+        return sorted(
+            self.route.project(j)
+            for j in self.junctions
+            if np.linalg.norm(np.asarray(j) - pts, axis=1).min() < within
+        )
+
     def start_pose(self, lhd: LhdCfg) -> Pose:
         """The machine's pose with its front axle on the start point."""
         x = self.start[0] - lhd.front_axle_to_joint * math.cos(self.start_yaw)

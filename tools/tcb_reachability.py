@@ -99,11 +99,7 @@ def main() -> None:
     env.reset(seed=args.seed)
     lhd = inner(env)
     route = lhd.scenario.route
-    junctions = sorted(
-        route.project(j)
-        for j in lhd.scenario.junctions
-        if np.linalg.norm(np.asarray(j) - route.points, axis=1).min() < 3.0
-    )
+    junctions = lhd.scenario.junctions_along_route()
     start = _progress(env)
     print(
         f"scenario {args.scenario}: route {route.length:.1f} m, junctions at "
