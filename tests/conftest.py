@@ -9,8 +9,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 import pytest
 
-from lhd_mujoco.model.lhd import reset_actuator_state
-from lhd_mujoco.model.scene import Pose, build_scene
+from lhd_mujoco.machine.lhd import reset_actuator_state
+from lhd_mujoco.machine.scene import Pose, build_scene
 
 
 def fresh(model: mujoco.MjModel) -> mujoco.MjData:

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from lhd_mujoco.config import LhdCfg
-from lhd_mujoco.control.drive import Action, Drive, DriveCommand, _smooth_ramp, _speed_ramp
-from lhd_mujoco.model.lhd import BUCKET_POSES, LhdHandles
+from lhd_mujoco.machine.drive import Action, Drive, DriveCommand, _smooth_ramp, _speed_ramp
+from lhd_mujoco.machine.lhd import BUCKET_POSES, LhdHandles
 from tests.conftest import fresh
 
 DT = 0.005

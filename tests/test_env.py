@@ -14,10 +14,10 @@ from gymnasium.utils.env_checker import check_env
 
 import lhd_mujoco
 from lhd_mujoco.config import PointRef
-from lhd_mujoco.env import LhdTunnelEnv
-from lhd_mujoco.rewards import TERMS, reward_config
-from lhd_mujoco.scenario import scenario_config
-from lhd_mujoco.tcb import TcbEnv, TcbWrapper
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.envs.rewards import TERMS, reward_config
+from lhd_mujoco.envs.scenario import scenario_config
+from lhd_mujoco.envs.tcb import TcbEnv, TcbWrapper
 
 T_JUNCTION = scenario_config("procedural_t_junction")
 STRAIGHT = scenario_config("procedural_straight")

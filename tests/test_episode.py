@@ -8,12 +8,12 @@ import json
 import numpy as np
 import pytest
 
-from lhd_mujoco.control.drive import Action
-from lhd_mujoco.env import LhdTunnelEnv
-from lhd_mujoco.episode import EpisodeLog, replay
-from lhd_mujoco.manual import KEY_DOWN, KEY_LEFT, KEY_RIGHT, KEY_SPACE, KEY_UP, KeyboardDriver
-from lhd_mujoco.scenario import scenario_config
-from lhd_mujoco.tcb import TcbEnv
+from lhd_mujoco.machine.drive import Action
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.recording.episode import EpisodeLog, replay
+from lhd_mujoco.viewer import KEY_DOWN, KEY_LEFT, KEY_RIGHT, KEY_SPACE, KEY_UP, KeyboardDriver
+from lhd_mujoco.envs.scenario import scenario_config
+from lhd_mujoco.envs.tcb import TcbEnv
 
 T_JUNCTION = scenario_config("procedural_t_junction")
 

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from lhd_mujoco.config import LhdCfg
-from lhd_mujoco.control.drive import Drive, DriveCommand
-from lhd_mujoco.model.lhd import LhdHandles
+from lhd_mujoco.machine.drive import Drive, DriveCommand
+from lhd_mujoco.machine.lhd import LhdHandles
 from tests.conftest import fresh
 
 

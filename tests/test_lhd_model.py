@@ -11,9 +11,9 @@ import pytest
 
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg
-from lhd_mujoco.model import constants as C
-from lhd_mujoco.model.lhd import lhd_spec
-from lhd_mujoco.model.scene import Pose, build_scene
+from lhd_mujoco import names as C
+from lhd_mujoco.machine.lhd import lhd_spec
+from lhd_mujoco.machine.scene import Pose, build_scene
 
 
 def test_every_element_of_the_xml_is_named() -> None:

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import pytest
 
-from lhd_mujoco.paper import Plan, converged_at, main, plan_runs, run_all
-from lhd_mujoco.train import Run
+from lhd_mujoco.studies.paper import Plan, converged_at, main, plan_runs, run_all
+from lhd_mujoco.learning.train import Run
 
 
 @pytest.fixture(scope="module")

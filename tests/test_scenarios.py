@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from lhd_mujoco.env import LhdTunnelEnv
-from lhd_mujoco.scenario import resolve_scenario, scenario_config
-from lhd_mujoco.tcb import TcbEnv
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
+from lhd_mujoco.envs.tcb import TcbEnv
 
 BUNDLED = ("straight", "intersection", "network")
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from lhd_mujoco import paths
-from lhd_mujoco.control.drive import Drive, DriveCommand
-from lhd_mujoco.model import constants as C
-from lhd_mujoco.model.lhd import reset_actuator_state
-from lhd_mujoco.model.scene import ContactClassifier, Pose, build_scene, vehicle_tunnel_contacts
+from lhd_mujoco.machine.drive import Drive, DriveCommand
+from lhd_mujoco import names as C
+from lhd_mujoco.machine.lhd import reset_actuator_state
+from lhd_mujoco.machine.scene import ContactClassifier, Pose, build_scene, vehicle_tunnel_contacts
 from lhd_mujoco.tunnel.procedural import straight_drift, t_junction
 from tests.conftest import fresh
 

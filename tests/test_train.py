@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-import lhd_mujoco.train as train_mod
-from lhd_mujoco.cli import main as lhd
-from lhd_mujoco.evaluate import articulation_reversals, evaluate
-from lhd_mujoco.experiment import load_experiment
-from lhd_mujoco.train import Run, load_policy, train
+import lhd_mujoco.learning.train as train_mod
+from lhd_mujoco.cli.main import main as lhd
+from lhd_mujoco.learning.evaluate import articulation_reversals, evaluate
+from lhd_mujoco.learning.experiment import load_experiment
+from lhd_mujoco.learning.train import Run, load_policy, train
 
 QUICK = ["episodes=6", "checkpoint_every=3", "dqn.learn_start=8", "dqn.batch_size=8"]
 
@@ -80,7 +80,7 @@ def test_interrupted_run_resumes_identically(finished: Run, tmp_path, monkeypatc
         train(finished.experiment(), root, progress=False)
     run = Run(root)
     assert len(run.rows()) == 4  # episodes 0-3 written, checkpoint after episode 2
-    from lhd_mujoco.playback import check_recording
+    from lhd_mujoco.recording.playback import check_recording
 
     assert check_recording(run.recording) > 0  # the interrupted recording is readable
     monkeypatch.setattr(train_mod, "run_episode", real)

@@ -14,7 +14,7 @@ import pytest
 from scipy.spatial import ConvexHull, cKDTree
 from tunnel_fixtures import tube_points, write_xyz
 
-from lhd_mujoco.model import constants as C
+from lhd_mujoco import names as C
 from lhd_mujoco.tunnel import quality, synth
 from lhd_mujoco.tunnel.errors import TunnelImportError
 from lhd_mujoco.tunnel.params import ImportParams
@@ -306,8 +306,8 @@ def test_not_a_tunnel_leaves_nothing(tmp_path):
 
 
 def test_lhd_stands_on_the_floor_at_the_start(intersection):
-    from lhd_mujoco.model.lhd import reset_actuator_state
-    from lhd_mujoco.model.scene import ContactClassifier, Pose, build_scene
+    from lhd_mujoco.machine.lhd import reset_actuator_state
+    from lhd_mujoco.machine.scene import ContactClassifier, Pose, build_scene
 
     g = RouteGraph.load(intersection.route_json)
     layout = synth.LAYOUTS["intersection"]
@@ -332,7 +332,7 @@ def test_lhd_stands_on_the_floor_at_the_start(intersection):
 def test_lhd_drives_the_right_turn(intersection):
     """The paper's Fig. 7 route: the machine follows the drivable path through the junction
     to the goal without touching a wall."""
-    from lhd_mujoco.drive_demo import drive_route
+    from lhd_mujoco.studies.route_drive import drive_route
 
     g = RouteGraph.load(intersection.route_json)
     layout = synth.LAYOUTS["intersection"]

@@ -8,9 +8,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from lhd_mujoco.control.drive import Drive, DriveCommand
-from lhd_mujoco.model import constants as C
-from lhd_mujoco.model.lhd import BUCKET_POSES, zbar_loop_violation
+from lhd_mujoco.machine.drive import Drive, DriveCommand
+from lhd_mujoco import names as C
+from lhd_mujoco.machine.lhd import BUCKET_POSES, zbar_loop_violation
 from tests.conftest import fresh
 
 

@@ -12,8 +12,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from lhd_mujoco.experiment import load_experiment
-from lhd_mujoco.train import train
+from lhd_mujoco.learning.experiment import load_experiment
+from lhd_mujoco.learning.train import train
 
 RUNS = {"TCB-DQN (Eq. 9)": "tcb_dqn_intersection", "DQN (Eq. 8)": "dqn_intersection"}
 

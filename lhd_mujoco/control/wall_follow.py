@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 
 from lhd_mujoco.config import WallFollowerCfg
-from lhd_mujoco.control.drive import DriveCommand
-from lhd_mujoco.model.sensors import RadarReading
+from lhd_mujoco.machine.drive import DriveCommand
+from lhd_mujoco.machine.radar import RadarReading
 
 
 class WallFollower:

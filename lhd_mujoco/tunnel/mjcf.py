@@ -9,7 +9,7 @@ Layout of ``meshes/<id>/``::
     route.json       the route graph (lhd_mujoco.tunnel.topology)
     manifest.json    source hash, parameters, versions, figures, step times
 
-Names, classes, contact bits and geom groups are those of :mod:`lhd_mujoco.model.constants`.
+Names, classes, contact bits and geom groups are those of :mod:`lhd_mujoco.names`.
 File paths are relative to the tunnel.xml folder (``meshdir="."``), so the file loads from any
 working directory and can be attached into another spec.
 """
@@ -22,7 +22,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from lhd_mujoco.model import constants as C
+from lhd_mujoco import names as C
 from lhd_mujoco.tunnel.decompose import Hull
 from lhd_mujoco.tunnel.floor import FloorModel
 from lhd_mujoco.tunnel.mesh import Surface

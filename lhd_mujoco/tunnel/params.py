@@ -228,7 +228,7 @@ class QualityParams:
     clearance_spacing: float = 1.0
     """Spacing [m] of the machine placements along each drift."""
     vehicle: str = "lhd"
-    """``lhd``: the project's LHD model (lhd_mujoco.model.scene); ``box``: oriented boxes of
+    """``lhd``: the project's LHD model (lhd_mujoco.machine.scene); ``box``: oriented boxes of
     the machine's outline (used automatically when the LHD model cannot be built)."""
 
 

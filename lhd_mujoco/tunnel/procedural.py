@@ -1,6 +1,6 @@
 """Procedural box tunnels: a straight drift and a T-junction, for tests and benchmarks.
 
-They follow the same conventions as imported tunnels (``lhd_mujoco.model.constants``): collision
+They follow the same conventions as imported tunnels (``lhd_mujoco.names``): collision
 boxes ``wall_*`` and ``floor_*`` invisible to rays, and visible non-colliding copies ``radar_*`` in
 the radar geom group. Coordinates: metres, z up, floor at z = 0; drifts run along +x from x = 0.
 """
@@ -14,7 +14,7 @@ from xml.sax.saxutils import quoteattr
 import mujoco
 import numpy as np
 
-from lhd_mujoco.model import constants as C
+from lhd_mujoco import names as C
 
 WALL_THICKNESS = 0.5  # [m]
 
@@ -73,7 +73,7 @@ class ProceduralTunnel:
         return "\n".join(lines)
 
     def spec(self) -> mujoco.MjSpec:
-        """The tunnel as an MjSpec, ready for :func:`lhd_mujoco.model.scene.build_scene`."""
+        """The tunnel as an MjSpec, ready for :func:`lhd_mujoco.machine.scene.build_scene`."""
         return mujoco.MjSpec.from_string(self.to_xml())
 
 

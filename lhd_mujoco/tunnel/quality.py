@@ -12,7 +12,7 @@
   (axles on the line, articulated to follow curves, pitched with the floor) must touch no wall;
   the smallest wall clearance is reported.
 
-Contact bits and names are those of :mod:`lhd_mujoco.model.constants`.
+Contact bits and names are those of :mod:`lhd_mujoco.names`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from lhd_mujoco.model import constants as C
+from lhd_mujoco import names as C
 from lhd_mujoco.tunnel.params import QualityParams
 from lhd_mujoco.tunnel.topology import Route, RouteGraph
 
@@ -320,7 +320,7 @@ class _Vehicle:
     def __init__(self, tunnel_xml: str | Path, kind: str, margin: float) -> None:
         self.kind = kind
         if kind == "lhd":
-            from lhd_mujoco.model.scene import ContactClassifier, Pose, build_scene
+            from lhd_mujoco.machine.scene import ContactClassifier, Pose, build_scene
 
             self.model = build_scene(str(tunnel_xml), Pose(0.0, 0.0, 0.0))
             self.classifier = ContactClassifier(self.model)

@@ -7,10 +7,10 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from lhd_mujoco.evaluate import evaluate
-from lhd_mujoco.experiment import inner, load_experiment, make_env
-from lhd_mujoco.plots import stages_of, trajectories_png
-from lhd_mujoco.train import Run, train
+from lhd_mujoco.learning.evaluate import evaluate
+from lhd_mujoco.learning.experiment import inner, load_experiment, make_env
+from lhd_mujoco.viz.plots import stages_of, trajectories_png
+from lhd_mujoco.learning.train import Run, train
 
 
 def run_demo(

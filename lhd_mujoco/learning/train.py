@@ -26,11 +26,11 @@ import numpy as np
 import torch
 
 from lhd_mujoco import paths
-from lhd_mujoco.agents.dqn import DQNAgent, QNetwork
+from lhd_mujoco.learning.dqn import DQNAgent, QNetwork
 from lhd_mujoco.config import ExperimentCfg, from_dict, to_dict
-from lhd_mujoco.episode import EpisodeLog
-from lhd_mujoco.experiment import inner, make_env
-from lhd_mujoco.record import Recorder, recording
+from lhd_mujoco.recording.episode import EpisodeLog
+from lhd_mujoco.learning.experiment import inner, make_env
+from lhd_mujoco.recording.rerun_stream import Recorder, recording
 
 CSV_FIELDS = [
     "episode",

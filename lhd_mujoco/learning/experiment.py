@@ -10,10 +10,10 @@ from typing import Any
 
 from lhd_mujoco import paths
 from lhd_mujoco.config import ExperimentCfg, from_dict, load_toml
-from lhd_mujoco.env import LhdTunnelEnv
-from lhd_mujoco.rewards import reward_config
-from lhd_mujoco.scenario import scenario_config
-from lhd_mujoco.tcb import TcbEnv
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.envs.rewards import reward_config
+from lhd_mujoco.envs.scenario import scenario_config
+from lhd_mujoco.envs.tcb import TcbEnv
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lhd_mujoco.model import constants as C
+from lhd_mujoco import names as C
 from lhd_mujoco.tunnel.errors import TunnelImportError
 from lhd_mujoco.tunnel.topology import RouteGraph
 
@@ -63,7 +63,7 @@ def render(
         import sys
 
         env = {**os.environ, "MUJOCO_GL": "egl", "LHD_RENDER_CHILD": "1"}
-        cmd = [sys.executable, "-m", "lhd_mujoco.tunnel.render", str(mesh_dir), str(out)]
+        cmd = [sys.executable, "-m", "lhd_mujoco.viz.tunnel_views", str(mesh_dir), str(out)]
         child = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
         if child.returncode:
             raise TunnelImportError(xml, child.stderr.strip().splitlines()[-1]) from None
@@ -247,7 +247,7 @@ def _mujoco_views(
     return written
 
 
-if __name__ == "__main__":  # python -m lhd_mujoco.tunnel.render MESH_DIR [OUT_DIR]
+if __name__ == "__main__":  # python -m lhd_mujoco.viz.tunnel_views MESH_DIR [OUT_DIR]
     import sys
 
     for png in render(sys.argv[1], sys.argv[2] if len(sys.argv) > 2 else None):

@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from lhd_mujoco.episode import EpisodeLog
-from lhd_mujoco.experiment import inner, make_env
-from lhd_mujoco.record import recording
-from lhd_mujoco.train import Run, action_names, load_policy
+from lhd_mujoco.recording.episode import EpisodeLog
+from lhd_mujoco.learning.experiment import inner, make_env
+from lhd_mujoco.recording.rerun_stream import recording
+from lhd_mujoco.learning.train import Run, action_names, load_policy
 
 #: Arrows as the paper's tables draw the actions (decrease = turn right in this model).
 ARROWS = {

@@ -19,7 +19,7 @@ import numpy as np
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg, PointRef, ScenarioCfg, from_dict, load_toml
 from lhd_mujoco.control.pursuit import PolylinePath
-from lhd_mujoco.model.scene import Pose, TunnelSource
+from lhd_mujoco.machine.scene import Pose, TunnelSource
 from lhd_mujoco.tunnel import procedural
 
 

@@ -12,9 +12,9 @@ import collections
 import time
 from pathlib import Path
 
-from lhd_mujoco.control.drive import Action
-from lhd_mujoco.env import LhdTunnelEnv
-from lhd_mujoco.episode import EpisodeLog
+from lhd_mujoco.machine.drive import Action
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.recording.episode import EpisodeLog
 
 # GLFW key codes, as MuJoCo's viewer passes them to key callbacks
 KEY_RIGHT, KEY_LEFT, KEY_DOWN, KEY_UP = 262, 263, 264, 265

@@ -13,10 +13,10 @@ from typing import Any
 import numpy as np
 
 from lhd_mujoco.config import EnvCfg, from_dict, to_dict
-from lhd_mujoco.control.drive import DriveCommand
-from lhd_mujoco.env import LhdTunnelEnv, StepRecord
+from lhd_mujoco.machine.drive import DriveCommand
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv, StepRecord
 
-FORMAT = "lhd_mujoco.episode/1"
+FORMAT = "lhd_mujoco.recording.episode/1"
 
 
 @dataclasses.dataclass

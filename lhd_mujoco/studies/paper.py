@@ -135,8 +135,8 @@ def execute(spec: RunSpec, runs_dir: str) -> dict[str, Any]:
     """Train one run (in a worker process); returns where it is and how long it took."""
     import torch
 
-    from lhd_mujoco.experiment import load_experiment
-    from lhd_mujoco.train import Run, train
+    from lhd_mujoco.learning.experiment import load_experiment
+    from lhd_mujoco.learning.train import Run, train
 
     torch.set_num_threads(1)
     cfg = load_experiment(
@@ -244,7 +244,7 @@ def first_episode(flags: np.ndarray) -> int | None:
 
 
 def load_rows(root: str) -> dict[str, np.ndarray]:
-    from lhd_mujoco.train import Run
+    from lhd_mujoco.learning.train import Run
 
     rows = Run(Path(root)).rows()
     cols = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]} if rows else {}
@@ -288,7 +288,7 @@ def main(
     log: Callable[[str], None] = print,
 ) -> Path:
     """Run the whole study and write ``out_dir/results.md`` (returns its path)."""
-    from lhd_mujoco.paper_report import write_report
+    from lhd_mujoco.studies.paper_report import write_report
 
     t0 = time.perf_counter()
     plan = Plan.quick() if quick else Plan.full(seeds)

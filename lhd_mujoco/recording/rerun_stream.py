@@ -27,8 +27,8 @@ import mujoco
 import numpy as np
 import rerun as rr
 
-from lhd_mujoco.model import constants as C
-from lhd_mujoco.model.scene import tunnel_geom_name
+from lhd_mujoco import names as C
+from lhd_mujoco.machine.scene import tunnel_geom_name
 
 APP_ID = "lhd_mujoco"
 DRIVER_COLORS = {"follower": (40, 110, 230), "agent": (245, 190, 20)}
@@ -81,7 +81,7 @@ def tunnel_mesh(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray,
 
 
 class Recorder:
-    """Streams episodes of an :class:`lhd_mujoco.env.LhdTunnelEnv` to rerun.
+    """Streams episodes of an :class:`lhd_mujoco.envs.tunnel_env.LhdTunnelEnv` to rerun.
 
     ``target``: a ``.rrd`` path, ``"spawn"`` (a local viewer) or ``"connect"`` (``url``).
     """

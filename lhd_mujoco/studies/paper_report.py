@@ -1,5 +1,5 @@
 """The write-up of ``lhd experiment paper``: figures and ``results.md`` beside the paper's
-numbers (analysis helpers are in :mod:`lhd_mujoco.paper`)."""
+numbers (analysis helpers are in :mod:`lhd_mujoco.studies.paper`)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from lhd_mujoco.evaluate import actions_table
-from lhd_mujoco.paper import (
+from lhd_mujoco.learning.evaluate import actions_table
+from lhd_mujoco.studies.paper import (
     PAPER,
     Plan,
     ci95,
@@ -111,7 +111,7 @@ def _reachability(figures: Path, tunnel: Path) -> str:
 
 
 def _last_episodes(root: str, n: int = 10) -> list[tuple[str, list[str], list[str]]]:
-    from lhd_mujoco.train import Run
+    from lhd_mujoco.learning.train import Run
 
     logs = Run(Path(root)).episode_logs()[-n:]
     names = _action_names(root)
@@ -124,8 +124,8 @@ def _last_episodes(root: str, n: int = 10) -> list[tuple[str, list[str], list[st
 
 
 def _action_names(root: str) -> list[str]:
-    from lhd_mujoco.env import ACTION_SETS
-    from lhd_mujoco.train import Run
+    from lhd_mujoco.envs.tunnel_env import ACTION_SETS
+    from lhd_mujoco.learning.train import Run
 
     cfg = Run(Path(root)).experiment()
     return [a.name.lower() if a is not None else "hold" for a in ACTION_SETS[cfg.env.action_set]]
@@ -136,8 +136,8 @@ def manual_row(experiment: str) -> tuple[str, list[str], list[str]]:
     a step that turns the articulation left or right shows as that turn, otherwise forward."""
     import math as m
 
-    from lhd_mujoco.env import LhdTunnelEnv
-    from lhd_mujoco.experiment import load_experiment
+    from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+    from lhd_mujoco.learning.experiment import load_experiment
 
     cfg = load_experiment(experiment)
     env = LhdTunnelEnv(cfg.env)
@@ -412,7 +412,7 @@ def write_report(
         "(`dqn_network.toml`). An intersection counts as passed when the front axle gets 5 m "
         "beyond it along the route.\n"
     )
-    from lhd_mujoco.experiment import inner, load_experiment, make_env
+    from lhd_mujoco.learning.experiment import inner, load_experiment, make_env
 
     env = make_env(load_experiment("tcb_dqn_network"))
     lhd = inner(env)
@@ -500,8 +500,8 @@ def write_report(
     add(f"![network curves]({_save(fig, figs / 'network_curves.png')})\n")
     tcb = _by(results, "robustness", "tcb")
     if tcb:
-        from lhd_mujoco.plots import stages_of, trajectories_png
-        from lhd_mujoco.train import Run
+        from lhd_mujoco.viz.plots import stages_of, trajectories_png
+        from lhd_mujoco.learning.train import Run
 
         logs = Run(Path(tcb[0]["root"])).episode_logs()
         path = trajectories_png(

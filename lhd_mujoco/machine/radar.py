@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from lhd_mujoco.config import RadarCfg
-from lhd_mujoco.model import constants as C
+from lhd_mujoco import names as C
 
 
 def fan_tangents(n_rays: int, half_angle_deg: float) -> np.ndarray:

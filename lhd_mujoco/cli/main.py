@@ -18,8 +18,8 @@ def _fail(command: str, message: str) -> int:
 def _sim(args: argparse.Namespace) -> int:
     import mujoco
 
-    from lhd_mujoco.drive_demo import drive_route, save_path_png, wall_footprints
-    from lhd_mujoco.model.scene import Pose, build_scene
+    from lhd_mujoco.studies.route_drive import drive_route, save_path_png, wall_footprints
+    from lhd_mujoco.machine.scene import Pose, build_scene
     from lhd_mujoco.tunnel import procedural
 
     tunnel = procedural.t_junction() if args.tunnel == "t_junction" else procedural.straight_drift()
@@ -38,12 +38,12 @@ def _sim(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from lhd_mujoco.experiment import load_experiment
-    from lhd_mujoco.train import RunExistsError, train
+    from lhd_mujoco.learning.experiment import load_experiment
+    from lhd_mujoco.learning.train import RunExistsError, train
 
     try:
         if args.resume:
-            from lhd_mujoco.train import Run
+            from lhd_mujoco.learning.train import Run
 
             root = Path(args.resume)
             cfg = Run(root).experiment()
@@ -74,7 +74,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from lhd_mujoco.evaluate import evaluate
+    from lhd_mujoco.learning.evaluate import evaluate
 
     try:
         report = evaluate(Path(args.run), episodes=args.episodes, record=not args.no_record)
@@ -89,7 +89,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     if args.mujoco:
-        from lhd_mujoco.playback import replay_in_viewer
+        from lhd_mujoco.recording.playback import replay_in_viewer
 
         if args.episode is None:
             return _fail("replay", "--mujoco needs RUN and EPISODE")
@@ -98,7 +98,7 @@ def _replay(args: argparse.Namespace) -> int:
         except (ValueError, KeyError, FileNotFoundError) as e:
             return _fail("replay", str(e))
         return 0
-    from lhd_mujoco.playback import open_in_rerun
+    from lhd_mujoco.recording.playback import open_in_rerun
 
     try:
         return open_in_rerun(Path(args.target))
@@ -107,9 +107,9 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _drive(args: argparse.Namespace) -> int:
-    from lhd_mujoco.env import LhdTunnelEnv
-    from lhd_mujoco.manual import drive
-    from lhd_mujoco.rewards import reward_config
+    from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+    from lhd_mujoco.viewer import drive
+    from lhd_mujoco.envs.rewards import reward_config
 
     try:
         env = LhdTunnelEnv(
@@ -123,7 +123,7 @@ def _drive(args: argparse.Namespace) -> int:
 
 
 def _experiment(args: argparse.Namespace) -> int:
-    from lhd_mujoco.paper import main as paper
+    from lhd_mujoco.studies.paper import main as paper
 
     if args.which != "paper":
         return _fail("experiment", f"unknown experiment {args.which!r} (paper)")
@@ -140,7 +140,7 @@ def _experiment(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from lhd_mujoco.demo import run_demo
+    from lhd_mujoco.studies.demo import run_demo
 
     return run_demo(Path(args.out), experiment=args.experiment, episodes=args.episodes)
 
@@ -217,7 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     dr.set_defaults(func=_drive)
 
     try:
-        from lhd_mujoco.tunnel.cli import add_commands
+        from lhd_mujoco.cli.tunnel import add_commands
     except ImportError:  # the tunnel tool lands separately
         pass
     else:

@@ -14,9 +14,9 @@ import mujoco
 import numpy as np
 
 from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg
-from lhd_mujoco.model import constants as C
-from lhd_mujoco.model.lhd import lhd_spec
-from lhd_mujoco.model.sensors import configure_radar
+from lhd_mujoco import names as C
+from lhd_mujoco.machine.lhd import lhd_spec
+from lhd_mujoco.machine.radar import configure_radar
 from lhd_mujoco.tunnel.procedural import ProceduralTunnel
 
 #: Name prefix of every tunnel element inside a composed scene.

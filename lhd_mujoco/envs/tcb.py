@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from lhd_mujoco.env import LhdTunnelEnv
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 
 Step = tuple[np.ndarray, float, bool, bool, dict[str, Any]]
 

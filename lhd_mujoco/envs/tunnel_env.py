@@ -14,7 +14,7 @@ sets (``EnvCfg.action_set``):
 
 Distances to the start, mid point and goal are straight-line distances from the front axle (the
 paper's machine sensed "the distance from the endpoint", not its position). The reward is the sum
-of named terms (``lhd_mujoco.rewards``) reported in ``info`` as ``reward_<term>``. Episodes end on
+of named terms (``lhd_mujoco.envs.rewards``) reported in ``info`` as ``reward_<term>``. Episodes end on
 the goal, on a crash (``terminate_on_crash``), on simulator instability (``info["unstable"]``),
 and are truncated at the scenario's step limit.
 """
@@ -31,13 +31,13 @@ import mujoco
 import numpy as np
 
 from lhd_mujoco.config import EnvCfg, from_dict
-from lhd_mujoco.control.drive import Action, Drive, DriveCommand
+from lhd_mujoco.machine.drive import Action, Drive, DriveCommand
 from lhd_mujoco.control.wall_follow import WallFollower
-from lhd_mujoco.model.lhd import LhdHandles, reset_actuator_state
-from lhd_mujoco.model.scene import ContactClassifier, build_scene
-from lhd_mujoco.model.sensors import Radar, RadarReading
-from lhd_mujoco.rewards import TERMS, StepFacts, goal_reached, mid_reached, reward_terms
-from lhd_mujoco.scenario import Scenario, resolve_scenario, scenario_config
+from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state
+from lhd_mujoco.machine.scene import ContactClassifier, build_scene
+from lhd_mujoco.machine.radar import Radar, RadarReading
+from lhd_mujoco.envs.rewards import TERMS, StepFacts, goal_reached, mid_reached, reward_terms
+from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, scenario_config
 
 ACTION_SETS: dict[str, tuple[Action | None, ...]] = {
     "dqn": (Action.FORWARD, Action.BACKWARD, Action.LEFT, Action.RIGHT),

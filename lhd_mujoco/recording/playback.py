@@ -8,8 +8,8 @@ import sys
 import time
 from pathlib import Path
 
-from lhd_mujoco.episode import EpisodeLog, replay
-from lhd_mujoco.train import Run
+from lhd_mujoco.recording.episode import EpisodeLog, replay
+from lhd_mujoco.learning.train import Run
 
 
 def check_recording(path: Path) -> int:
@@ -44,7 +44,7 @@ def replay_in_viewer(
     import mujoco.viewer
 
     from lhd_mujoco.config import EnvCfg, from_dict
-    from lhd_mujoco.env import LhdTunnelEnv
+    from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 
     log = find_episode(run_dir, episode, eval_episodes)
     env = LhdTunnelEnv(from_dict(EnvCfg, log.env_config, where="episode env_config"))

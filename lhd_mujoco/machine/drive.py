@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from lhd_mujoco.config import LhdCfg
-from lhd_mujoco.model.lhd import BUCKET_POSES, LhdHandles
+from lhd_mujoco.machine.lhd import BUCKET_POSES, LhdHandles
 
 #: Time for a lift or tilt cylinder to reach full rate from rest [s].
 CYLINDER_RISE_TIME = 0.3
@@ -54,7 +54,7 @@ class DriveCommand:
     articulation: float | None = None
     """Target articulation [rad], positive = left; clipped to +-articulation_max."""
     bucket: str | None = None
-    """Target bucket pose, a key of :data:`lhd_mujoco.model.lhd.BUCKET_POSES`."""
+    """Target bucket pose, a key of :data:`lhd_mujoco.machine.lhd.BUCKET_POSES`."""
 
 
 @dataclasses.dataclass(frozen=True)

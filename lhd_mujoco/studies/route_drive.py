@@ -16,11 +16,11 @@ import mujoco
 import numpy as np
 
 from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg
-from lhd_mujoco.control.drive import Drive, DriveCommand
+from lhd_mujoco.machine.drive import Drive, DriveCommand
 from lhd_mujoco.control.pursuit import PolylinePath, PurePursuit
-from lhd_mujoco.model.lhd import LhdHandles, reset_actuator_state, zbar_loop_violation
-from lhd_mujoco.model.scene import ContactClassifier, Pose, TunnelSource, build_scene
-from lhd_mujoco.model.sensors import Radar
+from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state, zbar_loop_violation
+from lhd_mujoco.machine.scene import ContactClassifier, Pose, TunnelSource, build_scene
+from lhd_mujoco.machine.radar import Radar
 
 
 @dataclasses.dataclass
@@ -177,8 +177,8 @@ def wall_footprints(model: mujoco.MjModel, data: mujoco.MjData) -> list[np.ndarr
     the roof), for top views."""
     from scipy.spatial import ConvexHull
 
-    from lhd_mujoco.model import constants as C
-    from lhd_mujoco.model.scene import tunnel_geom_name
+    from lhd_mujoco import names as C
+    from lhd_mujoco.machine.scene import tunnel_geom_name
 
     out = []
     for g in range(model.ngeom):

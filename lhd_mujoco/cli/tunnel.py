@@ -145,7 +145,7 @@ def cmd_import(args: argparse.Namespace) -> int:
         return _error("import", err)
     print(summary(result.manifest, result.out_dir, result.cached))
     if args.render:
-        from lhd_mujoco.tunnel.render import render
+        from lhd_mujoco.viz.tunnel_views import render
 
         try:
             for png in render(result.out_dir):
@@ -205,7 +205,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     """``lhd tunnel render``."""
-    from lhd_mujoco.tunnel.render import render
+    from lhd_mujoco.viz.tunnel_views import render
 
     try:
         for png in render(args.mesh_dir, args.out):
