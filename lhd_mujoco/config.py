@@ -161,6 +161,40 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path}: not valid TOML ({e})") from None
 
 
+def merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over`` merged into a copy of ``base``, tables recursively (the one merge of configs)."""
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def parse_override(text: str) -> dict[str, Any]:
+    """``"dqn.hidden=20"`` -> ``{"dqn": {"hidden": 20}}``: a dotted key and a TOML literal
+    (a bare word is a string). The one command-line override syntax of every ``lhd`` command."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key or any(not part for part in key.split(".")):
+        raise ValueError(f"override {text!r}: expected key=value, e.g. dqn.hidden=20")
+    try:
+        value: Any = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    for part in reversed(key.split(".")):
+        value = {part: value}
+    return value
+
+
+def apply_overrides(tree: dict[str, Any], overrides: list[str] | None) -> dict[str, Any]:
+    """``tree`` with each ``key=value`` of ``overrides`` merged in, in order."""
+    for text in overrides or []:
+        tree = merge(tree, parse_override(text))
+    return tree
+
+
 @dataclasses.dataclass(frozen=True)
 class PointRef:
     """A named point of a scenario: exactly one of ``xy``, ``node``, ``near`` or ``along``.

@@ -63,6 +63,10 @@ RADAR_RIGHT = "radar_right"
 RADARS = (RADAR_FRONT, RADAR_LEFT, RADAR_RIGHT)
 RADAR_CLASS = "radar"
 
+# --- cameras ---------------------------------------------------------------------------------
+#: Behind and above the rear frame, looking along the machine: where the viewers open.
+CHASE_CAMERA = "chase"
+
 # --- keyframes ------------------------------------------------------------------------------
 HOME_KEY = "home"
 

@@ -14,10 +14,12 @@ from gymnasium.utils.env_checker import check_env
 
 import lhd_mujoco
 from lhd_mujoco.config import PointRef
-from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.envs.history import EpisodeHistory
 from lhd_mujoco.envs.rewards import TERMS, reward_config
+from lhd_mujoco.envs.rollout import follower_policy, rollout
 from lhd_mujoco.envs.scenario import scenario_config
 from lhd_mujoco.envs.tcb import TcbEnv, TcbWrapper
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 
 T_JUNCTION = scenario_config("procedural_t_junction")
 STRAIGHT = scenario_config("procedural_straight")
@@ -95,14 +97,14 @@ def test_same_seed_same_episode_and_seeds_matter() -> None:
 
 @pytest.mark.parametrize("equation", ["eq7", "eq8", "eq9", "eq10"])
 def test_reward_is_the_sum_of_named_terms(equation: str) -> None:
-    env = make(action_set="dqn", reward=reward_config(equation))
+    env = EpisodeHistory(make(action_set="dqn", reward=reward_config(equation)))
     env.reset(seed=0)
     seen_nonzero = set()
     for t in range(30):
         _, r, term, trunc, info = env.step([0, 0, 3, 0, 2][t % 5])
         terms = {k: info[f"reward_{k}"] for k in TERMS}
         assert r == pytest.approx(sum(terms.values()))
-        assert env.history[-1].terms == terms
+        assert env.steps[-1].terms == terms and env.steps[-1].reward == r
         seen_nonzero |= {k for k, v in terms.items() if v}
         if term or trunc:
             break
@@ -170,27 +172,33 @@ def test_instability_ends_the_episode_and_is_reported() -> None:
 
 def test_wall_follower_drives_the_whole_straight_drift_without_touching_a_wall() -> None:
     for seed in range(3):
-        env = make(action_set="tcb", scenario=STRAIGHT, start_noise=0.5, start_yaw_noise=4.0)
-        env.reset(seed=seed)
-        for _ in range(60):
-            _, _, term, trunc, info = env.step_command(env.follower_command(), driver="follower")
-            assert not info["crashed"]
-            if term or trunc:
-                break
-        assert info["goal_reached"]
-        assert max(abs(math.degrees(h.articulation)) for h in env.history) <= 10.5
+        env = EpisodeHistory(
+            make(
+                action_set="tcb",
+                scenario=STRAIGHT,
+                start_noise=0.5,
+                start_yaw_noise=4.0,
+                follower_action=True,
+            )
+        )
+        ep = rollout(env, follower_policy(env), seed)
+        assert not ep.crashed and ep.success
+        assert {s.driver for s in ep.steps} == {"follower"}
+        assert max(abs(math.degrees(s.articulation)) for s in ep.steps) <= 10.5
 
 
 def test_tcb_hands_over_at_the_junction_and_sums_rewards() -> None:
-    env = TcbWrapper(make(action_set="tcb"))
+    history = EpisodeHistory(make(action_set="tcb", follower_action=True))
+    env = TcbWrapper(history)
+    assert env.action_space == gym.spaces.Discrete(2)  # the follower's action is not the agent's
     obs, info = env.reset(seed=0)
     lhd = env.unwrapped
     assert info["follower_steps"] > 10  # the follower drove the stem
     assert not lhd.reading.straight_pattern  # ...and handed over at the junction
     assert lhd.front_axle()[0] > 30.0
-    n_before = len(lhd.history)
+    n_before = len(history.steps)
     obs, reward, term, trunc, info = env.step(0)
-    new = lhd.history[n_before:]
+    new = history.steps[n_before:]
     assert info["tcb_steps"] == len(new) == len(info["drivers"])
     assert info["drivers"][0] == "agent" and set(info["drivers"][1:]) <= {"follower"}
     assert reward == pytest.approx(sum(s.reward for s in new))

@@ -9,9 +9,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from lhd_mujoco import names as C
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg
-from lhd_mujoco import names as C
 from lhd_mujoco.machine.lhd import lhd_spec
 from lhd_mujoco.machine.scene import Pose, build_scene
 

@@ -9,11 +9,11 @@ import mujoco
 import numpy as np
 import pytest
 
+from lhd_mujoco import names as C
 from lhd_mujoco.config import RadarCfg, SimCfg
 from lhd_mujoco.machine.drive import Drive, DriveCommand
-from lhd_mujoco import names as C
-from lhd_mujoco.machine.scene import Pose, build_scene
 from lhd_mujoco.machine.radar import Radar, fan_tangents
+from lhd_mujoco.machine.scene import Pose, build_scene
 from lhd_mujoco.tunnel.procedural import straight_drift, t_junction
 from tests.conftest import fresh
 

@@ -9,9 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.envs.history import EpisodeHistory
 from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
 from lhd_mujoco.envs.tcb import TcbEnv
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 
 BUNDLED = ("straight", "intersection", "network")
 
@@ -44,17 +45,21 @@ def test_bundled_scenario_resolves_and_starts_clear(name: str) -> None:
 def test_wall_follower_drives_the_synthetic_straight_drift_end_to_end() -> None:
     """Algorithm 1 alone, from the start to 6 m before the capped far end, on the scan."""
     scenario = resolve_scenario(scenario_config("straight"))
-    env = LhdTunnelEnv(scenario="straight", resolved=scenario, action_set="tcb")
+    env = EpisodeHistory(
+        LhdTunnelEnv(
+            scenario="straight", resolved=scenario, action_set="tcb", follower_action=True
+        )
+    )
     env.reset(seed=0)
     far_end = 60.0  # the scan stops at x = 60 m, where the importer capped the drift
     crashes, steps = 0, 0
-    while env.front_axle()[0] < far_end - 10.0 and steps < 60:
-        _, _, _, _, info = env.step_command(env.follower_command(), driver="follower")
+    while env.unwrapped.front_axle()[0] < far_end - 10.0 and steps < 60:
+        _, _, _, _, info = env.step(env.unwrapped.follow_action)
         crashes += info["crashed"]
         steps += 1
     assert crashes == 0
-    assert env.front_axle()[0] > far_end - 10.0  # the whole drift, not just to the goal
-    assert max(abs(math.degrees(s.articulation)) for s in env.history) <= 10.5
+    assert env.unwrapped.front_axle()[0] > far_end - 10.0  # the whole drift, not just the goal
+    assert max(abs(math.degrees(s.articulation)) for s in env.steps) <= 10.5
 
 
 def test_tcb_hands_over_at_the_intersection() -> None:

@@ -8,9 +8,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from lhd_mujoco import names as C
 from lhd_mujoco import paths
 from lhd_mujoco.machine.drive import Drive, DriveCommand
-from lhd_mujoco import names as C
 from lhd_mujoco.machine.lhd import reset_actuator_state
 from lhd_mujoco.machine.scene import ContactClassifier, Pose, build_scene, vehicle_tunnel_contacts
 from lhd_mujoco.tunnel.procedural import straight_drift, t_junction

@@ -118,7 +118,16 @@ def test_parallel_imports_build_once(tmp_path):
 
     scan = write_xyz(tmp_path / "t.xyz", tube_points(length=20.0))
     out = tmp_path / "meshes" / "t"
-    cmd = [sys.executable, "-m", "lhd_mujoco.cli.main", "tunnel", "import", str(scan), "-o", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "lhd_mujoco.cli.main",
+        "tunnel",
+        "import",
+        str(scan),
+        "-o",
+        str(out),
+    ]
     env = {**os.environ, "LHD_CACHE_DIR": str(tmp_path / "cache")}
     procs = [
         subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)

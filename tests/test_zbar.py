@@ -8,8 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from lhd_mujoco.machine.drive import Drive, DriveCommand
 from lhd_mujoco import names as C
+from lhd_mujoco.machine.drive import Drive, DriveCommand
 from lhd_mujoco.machine.lhd import BUCKET_POSES, zbar_loop_violation
 from tests.conftest import fresh
 

@@ -16,8 +16,8 @@ import time
 import mujoco
 import numpy as np
 
-from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 from lhd_mujoco.envs.tcb import TcbEnv
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 
 
 class PhysicsClock:

@@ -20,8 +20,8 @@ import numpy as np
 from lhd_mujoco.config import RadarCfg, SimCfg
 from lhd_mujoco.machine.drive import Drive, DriveCommand
 from lhd_mujoco.machine.lhd import reset_actuator_state
-from lhd_mujoco.machine.scene import ContactClassifier, Pose, build_scene
 from lhd_mujoco.machine.radar import Radar
+from lhd_mujoco.machine.scene import ContactClassifier, Pose, build_scene
 from lhd_mujoco.tunnel.procedural import t_junction
 
 

@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lhd_mujoco.studies.route_drive import drive_route
-from lhd_mujoco.learning.experiment import inner
+from lhd_mujoco.envs.make import inner
 from lhd_mujoco.envs.tcb import TcbEnv
+from lhd_mujoco.studies.route_drive import drive_route
 from lhd_mujoco.tunnel.topology import RouteGraph
 
 

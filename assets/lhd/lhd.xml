@@ -67,6 +67,8 @@
   <worldbody>
     <body name="rear_frame" childclass="lhd" pos="0 0 0.875">
       <freejoint name="root"/>
+      <!-- chase view: 9 m behind the hinge, 3.5 m above the floor, looking along the machine -->
+      <camera name="chase" pos="-9 0 2.6" xyaxes="0 -1 0 0.183 0 0.983" fovy="60"/>
       <!-- engine, transmission, counterweight, cab: centre of mass behind the rear axle -->
       <inertial pos="-3.3 0 0.325" mass="17000" diaginertia="14167 45900 50887"/>
       <geom name="rear_chassis" class="collision" type="box" pos="-2.95 0 0.075" size="2.65 0.6 0.5"/>

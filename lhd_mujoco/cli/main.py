@@ -18,8 +18,8 @@ def _fail(command: str, message: str) -> int:
 def _sim(args: argparse.Namespace) -> int:
     import mujoco
 
-    from lhd_mujoco.studies.route_drive import drive_route, save_path_png, wall_footprints
     from lhd_mujoco.machine.scene import Pose, build_scene
+    from lhd_mujoco.studies.route_drive import drive_route, save_path_png, wall_footprints
     from lhd_mujoco.tunnel import procedural
 
     tunnel = procedural.t_junction() if args.tunnel == "t_junction" else procedural.straight_drift()
@@ -77,19 +77,25 @@ def _eval(args: argparse.Namespace) -> int:
     from lhd_mujoco.learning.evaluate import evaluate
 
     try:
-        report = evaluate(Path(args.run), episodes=args.episodes, record=not args.no_record)
+        report = evaluate(
+            Path(args.run),
+            episodes=args.episodes,
+            record=not args.no_record,
+            scenario=args.scenario,
+        )
     except (ValueError, FileNotFoundError) as e:
         return _fail("eval", str(e))
     print("\n".join(report.lines()))
     print()
     print(report.table())
-    print(f"\nwritten: {Path(args.run) / 'eval'}")
+    where = f"eval_{Path(args.scenario).stem}" if args.scenario else "eval"
+    print(f"\nwritten: {Path(args.run) / where}")
     return 0
 
 
 def _replay(args: argparse.Namespace) -> int:
     if args.mujoco:
-        from lhd_mujoco.recording.playback import replay_in_viewer
+        from lhd_mujoco.viewer import replay_in_viewer
 
         if args.episode is None:
             return _fail("replay", "--mujoco needs RUN and EPISODE")
@@ -107,13 +113,16 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _drive(args: argparse.Namespace) -> int:
+    from lhd_mujoco.envs.rewards import reward_config
     from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
     from lhd_mujoco.viewer import drive
-    from lhd_mujoco.envs.rewards import reward_config
 
     try:
         env = LhdTunnelEnv(
-            scenario=args.scenario, action_set=args.action_set, reward=reward_config(args.reward)
+            scenario=args.scenario,
+            action_set=args.action_set,
+            reward=reward_config(args.reward),
+            render_mode="human",
         )
     except ValueError as e:
         return _fail("drive", str(e))
@@ -123,7 +132,7 @@ def _drive(args: argparse.Namespace) -> int:
 
 
 def _experiment(args: argparse.Namespace) -> int:
-    from lhd_mujoco.studies.paper import main as paper
+    from lhd_mujoco.cli.experiment import main as paper
 
     if args.which != "paper":
         return _fail("experiment", f"unknown experiment {args.which!r} (paper)")
@@ -186,6 +195,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("run", help="run folder (runs/<name>)")
     ev.add_argument("--episodes", type=int, default=10)
     ev.add_argument("--no-record", action="store_true", help="no eval.rrd recording")
+    ev.add_argument(
+        "--scenario",
+        help="run the policy on another scenario (a bundled name or a TOML file) -> eval_<name>/",
+    )
     ev.set_defaults(func=_eval)
 
     rp = sub.add_parser("replay", help="open a recording in rerun, or re-simulate an episode")

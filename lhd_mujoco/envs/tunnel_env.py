@@ -1,28 +1,31 @@
 """The gymnasium environment ``lhd_mujoco/LhdTunnel-v0``: the paper's states, actions and
 rewards on the MuJoCo LHD in a tunnel.
 
-Each step holds one action for ``control_dt`` (1 s, as in the paper). Action and observation
-sets (``EnvCfg.action_set``):
-
-* ``dqn`` (Sec. 3.1): actions forward, backward, left, right; states [v, γ, s3, s4] = speed
-  [m/s], articulation [rad], distance from the start and to the goal [m];
-* ``tcb`` (Sec. 3.2): actions decrease, increase γ while driving forward; states
-  [v, γ, D_l, D_r, D_f], or [v, γ, D_l, D_r, D_m, D_f] when the scenario has a mid point;
-* ``rich``: forward, backward, left, right, hold; states [v, γ, D_l, D_r, D_front, D_f,
-  heading error and distance to the next route node, (D_m)] then every radar ray as a share of
-  its detection range (1 = nothing).
+Each step holds one action for ``control_dt`` (1 s, as in the paper). The action and
+observation set is a :class:`~lhd_mujoco.envs.tasks.Task` chosen by ``EnvCfg.action_set``
+(``dqn``, ``tcb``, ``rich``, ``command``; see :mod:`lhd_mujoco.envs.tasks`). With
+``follower_action=True`` the action space has one more action, the last: the wall-follower
+(the paper's Algorithm 1) drives this step; the TCB hand-over (:mod:`lhd_mujoco.envs.tcb`) is
+built on it, so every step of every driver goes through :meth:`LhdTunnelEnv.step`.
 
 Distances to the start, mid point and goal are straight-line distances from the front axle (the
 paper's machine sensed "the distance from the endpoint", not its position). The reward is the sum
-of named terms (``lhd_mujoco.envs.rewards``) reported in ``info`` as ``reward_<term>``. Episodes end on
-the goal, on a crash (``terminate_on_crash``), on simulator instability (``info["unstable"]``),
-and are truncated at the scenario's step limit.
+of named terms (``lhd_mujoco.envs.rewards``) reported in ``info`` as ``reward_<term>``; ``info``
+also carries everything a recording needs of the step (who drove, the command, the axles'
+positions and headings). Episodes end on the goal, on a crash (``terminate_on_crash``), on
+simulator instability (``info["unstable"]``), and are truncated at the scenario's step limit.
+``info["is_success"]`` follows the gymnasium / Stable-Baselines3 convention (the goal reached).
+
+Render modes: ``rgb_array`` (a chase view) and ``human`` (MuJoCo's passive viewer on the
+model's ``chase`` camera, synchronised every ``crash_check_dt`` of simulated time at
+``realtime`` x speed; ``viewer_key_callback`` receives the viewer's key presses).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -30,23 +33,21 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from lhd_mujoco.config import EnvCfg, from_dict
-from lhd_mujoco.machine.drive import Action, Drive, DriveCommand
+from lhd_mujoco import names as C
+from lhd_mujoco.config import EnvCfg, from_dict, merge
 from lhd_mujoco.control.wall_follow import WallFollower
-from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state
-from lhd_mujoco.machine.scene import ContactClassifier, build_scene
-from lhd_mujoco.machine.radar import Radar, RadarReading
 from lhd_mujoco.envs.rewards import TERMS, StepFacts, goal_reached, mid_reached, reward_terms
 from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, scenario_config
+from lhd_mujoco.envs.tasks import TASKS, Task
+from lhd_mujoco.machine.drive import Drive
+from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state
+from lhd_mujoco.machine.radar import Radar, RadarReading
+from lhd_mujoco.machine.scene import ContactClassifier, StartClearance, build_scene
 
-ACTION_SETS: dict[str, tuple[Action | None, ...]] = {
-    "dqn": (Action.FORWARD, Action.BACKWARD, Action.LEFT, Action.RIGHT),
-    "tcb": (Action.DECREASE, Action.INCREASE),
-    "rich": (Action.FORWARD, Action.BACKWARD, Action.LEFT, Action.RIGHT, None),  # None = hold
-}
 #: Physics time the machine is left to settle on its tyres at reset [s].
 SETTLE_TIME = 0.2
-MAX_DISTANCE = 1000.0  # [m] upper bound of distance observations
+#: The drivers a step can have: the agent's action, or the wall-follower's (Algorithm 1).
+AGENT, FOLLOWER = "agent", "follower"
 
 
 def make_config(config: EnvCfg | dict[str, Any] | None = None, **overrides: Any) -> EnvCfg:
@@ -58,60 +59,40 @@ def make_config(config: EnvCfg | dict[str, Any] | None = None, **overrides: Any)
     if isinstance(overrides.get("scenario"), str):
         overrides["scenario"] = scenario_config(overrides["scenario"])
     if overrides:
-        merged = dataclasses.asdict(config)
-        for key, value in overrides.items():
-            if isinstance(value, dict) and isinstance(merged.get(key), dict):
-                merged[key].update(value)
-            elif dataclasses.is_dataclass(value):
-                merged[key] = dataclasses.asdict(value)
-            else:
-                merged[key] = value
-        config = from_dict(EnvCfg, merged, where="env")
-    if config.action_set not in ACTION_SETS:
-        raise ValueError(
-            f"env.action_set: {config.action_set!r} is not one of {sorted(ACTION_SETS)}"
-        )
+        tree = {
+            k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
+            for k, v in overrides.items()
+        }
+        config = from_dict(EnvCfg, merge(dataclasses.asdict(config), tree), where="env")
+    if config.action_set not in TASKS:
+        raise ValueError(f"env.action_set: {config.action_set!r} is not one of {sorted(TASKS)}")
     return config
-
-
-@dataclasses.dataclass
-class StepRecord:
-    """One environment step as a recording or a replay needs it."""
-
-    driver: str  # "agent" or "follower"
-    action: int | None  # the agent's action index, None for the follower
-    speed: float  # commanded speed target [m/s]
-    articulation: float  # commanded articulation target [rad]
-    reward: float
-    terms: dict[str, float]
-    front_axle: tuple[float, float]
-    rear_axle: tuple[float, float]
-    heading_front: float
-    heading_rear: float
-    articulation_measured: float
-    speed_measured: float
-    time: float
 
 
 class LhdTunnelEnv(gym.Env):
     """See the module docstring."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 1}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
 
     def __init__(
         self,
         config: EnvCfg | dict[str, Any] | None = None,
         render_mode: str | None = None,
         resolved: Scenario | None = None,
+        follower_action: bool = False,
+        realtime: float = 1.0,
         **overrides: Any,
     ) -> None:
         """``config`` (an EnvCfg or a dict of overrides) and keyword overrides of its fields;
-        ``scenario`` may be a bundled scenario's name. ``resolved`` reuses a resolved scenario."""
+        ``scenario`` may be a bundled scenario's name. ``resolved`` reuses a resolved scenario.
+        ``follower_action`` adds the wall-follower as the last action; ``realtime`` is the
+        speed of the ``human`` view (1 = real time)."""
         super().__init__()
         self.cfg = make_config(config, **overrides)
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode {render_mode!r} is not supported (rgb_array)")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode {render_mode!r} is not one of rgb_array, human")
         self.render_mode = render_mode
+        self.realtime = realtime
         self.scenario = resolved or resolve_scenario(self.cfg.scenario)
         cfg = self.cfg
         self.model = build_scene(
@@ -123,82 +104,40 @@ class LhdTunnelEnv(gym.Env):
         self.radar = Radar(self.model, cfg.radar)
         self.contacts = ContactClassifier(self.model)
         self.follower = WallFollower(cfg.follower)
-        self.actions = ACTION_SETS[cfg.action_set]
-        self.action_space = gym.spaces.Discrete(len(self.actions))
-        low, high = self._obs_bounds()
-        self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
+        self.task: Task = TASKS[cfg.action_set](self)
+        #: The index of the wall-follower's action, when there is one.
+        self.follow_action: int | None = len(self.task.actions) if follower_action else None
+        self.action_space = self.task.action_space(extra=int(follower_action))
+        self.observation_space = self.task.observation_space()
         self._root_qpos0 = self.model.qpos0[
             self.handles.root_qpos : self.handles.root_qpos + 7
         ].copy()
         self._chunk = max(1, round(cfg.crash_check_dt / self.model.opt.timestep))
         self._renderer: mujoco.Renderer | None = None
+        self._viewer: Any = None
+        #: The ``human`` viewer's key callback (GLFW key codes), set before the first render.
+        self.viewer_key_callback: Callable[[int], None] | None = None
         self.reading: RadarReading | None = None
-        #: Called after every physics chunk (``crash_check_dt``) of a step, e.g. by a viewer.
-        self.on_chunk: Callable[[], None] | None = None
-        #: Called with the environment after every step (agent and wall-follower steps alike).
-        self.on_step: Callable[[LhdTunnelEnv], None] | None = None
+        self.start_xy = np.zeros(2)
         self.steps = 0
-        self.history: list[StepRecord] = []
+        self._mid_paid = False
 
     # --- spaces ---------------------------------------------------------------------------
     @property
-    def has_mid(self) -> bool:
-        return self.scenario.mid is not None
+    def actions(self) -> tuple:
+        """The task's discrete actions (``lhd_mujoco.machine.drive.Action``, None = hold)."""
+        return self.task.actions
+
+    def action_names(self) -> list[str]:
+        """Names of the actions in index order (``follow`` for the wall-follower's)."""
+        return self.task.action_names() + (["follow"] if self.follow_action is not None else [])
 
     def observation_names(self) -> list[str]:
-        """Names of the observation vector's entries (units in the module docstring)."""
-        if self.cfg.action_set == "dqn":
-            return ["speed", "articulation", "distance_from_start", "distance_to_goal"]
-        if self.cfg.action_set == "tcb":
-            mid = ["distance_to_mid"] if self.has_mid else []
-            return ["speed", "articulation", "d_left", "d_right", *mid, "distance_to_goal"]
-        names = [
-            "speed",
-            "articulation",
-            "d_left",
-            "d_right",
-            "d_front",
-            "distance_to_goal",
-            "heading_to_next_node",
-            "distance_to_next_node",
-        ]
-        names += ["distance_to_mid"] if self.has_mid else []
-        for radar, fan in self.radar.fans.items():
-            names += [f"{radar}_{i}" for i in range(len(fan.tangents))]
-        return names
+        """Names of the observation vector's entries (units in :mod:`lhd_mujoco.envs.tasks`)."""
+        return self.task.observation_names()
 
     def observation_scale(self) -> np.ndarray:
-        """A typical magnitude of each observation (for input scaling in agents): top speed,
-        the articulation limit, radar ranges, 20 m for route distances, pi for headings."""
-        radar = self.cfg.radar
-        typical = {
-            "speed": self.cfg.lhd.max_speed,
-            "articulation": math.radians(self.cfg.lhd.articulation_max),
-            "d_left": radar.side_range,
-            "d_right": radar.side_range,
-            "d_front": radar.front_range,
-            "heading_to_next_node": math.pi,
-        }
-        names = self.observation_names()
-        scale = [typical.get(n, 1.0 if n.startswith("radar_") else 20.0) for n in names]
-        return np.array(scale, dtype=np.float32)
-
-    def _obs_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        lo, hi = [], []
-        vmax = self.cfg.lhd.max_speed * 1.5
-        gmax = math.radians(self.cfg.lhd.articulation_max) * 1.1
-        for name in self.observation_names():
-            if name == "speed":
-                lo.append(-vmax), hi.append(vmax)
-            elif name == "articulation":
-                lo.append(-gmax), hi.append(gmax)
-            elif name == "heading_to_next_node":
-                lo.append(-math.pi), hi.append(math.pi)
-            elif name.startswith("radar_"):
-                lo.append(0.0), hi.append(1.0)
-            else:
-                lo.append(0.0), hi.append(MAX_DISTANCE)
-        return np.array(lo, dtype=np.float32), np.array(hi, dtype=np.float32)
+        return self.task.observation_scale()
 
     # --- measurements ---------------------------------------------------------------------
     def front_axle(self) -> np.ndarray:
@@ -209,40 +148,13 @@ class LhdTunnelEnv(gym.Env):
             return None
         return float(np.linalg.norm(self.front_axle() - point[:2]))
 
-    def _next_node(self) -> tuple[float, float]:
-        """Heading error [rad] and distance [m] from the front axle to the next route node."""
-        route = self.scenario.route
-        nodes = self.scenario.route_nodes
-        if route is None or len(nodes) == 0:
-            return 0.0, 0.0
-        xy = self.front_axle()
-        s_now = route.project(xy)
-        s_nodes = np.array([route.project(n) for n in nodes])
-        ahead = np.flatnonzero(s_nodes > s_now + 0.5)
-        target = nodes[ahead[0]] if len(ahead) else nodes[-1]
-        dx, dy = target - xy
-        heading = math.remainder(
-            math.atan2(dy, dx) - self.handles.front_heading(self.data), math.tau
-        )
-        return heading, float(math.hypot(dx, dy))
-
     def _observation(self) -> np.ndarray:
-        h, d, r = self.handles, self.data, self.reading
-        v, g = h.wheel_speed(d), h.articulation(d)
-        s4 = self.distance_to(self.scenario.goal)
-        if self.cfg.action_set == "dqn":
-            obs = [v, g, self.distance_to(self._start_xy), s4]
-        elif self.cfg.action_set == "tcb":
-            mid = [self.distance_to(self.scenario.mid)] if self.has_mid else []
-            obs = [v, g, r.d_left, r.d_right, *mid, s4]
-        else:
-            heading, dist = self._next_node()
-            obs = [v, g, r.d_left, r.d_right, r.d_front, s4, heading, dist]
-            obs += [self.distance_to(self.scenario.mid)] if self.has_mid else []
-            for name, fan in self.radar.fans.items():
-                obs += list(np.nan_to_num(r.dist[name] / fan.limits, nan=1.0))
-        low, high = self.observation_space.low, self.observation_space.high
-        return np.clip(np.array(obs, dtype=np.float32), low, high)
+        space = self.observation_space
+        return np.clip(np.array(self.task.observation(), np.float32), space.low, space.high)
+
+    def start_clearance(self) -> StartClearance:
+        """How far the machine at the scenario's start stands from the tunnel [m]."""
+        return self.contacts.clearance(self.model, self.data)
 
     # --- gymnasium API --------------------------------------------------------------------
     def reset(
@@ -264,65 +176,63 @@ class LhdTunnelEnv(gym.Env):
         d.qpos[adr : adr + 7] = qpos
         reset_actuator_state(m, d)
         mujoco.mj_forward(m, d)
+        clear = self.start_clearance()
+        if clear.touching:
+            raise ValueError(
+                f"scenario {self.cfg.scenario.name!r}: the machine at its start "
+                f"({qpos[0]:.2f}, {qpos[1]:.2f}) touches the tunnel ({clear.describe()}); "
+                "choose another start (`lhd scenario starts` lists valid ones)"
+            )
         mujoco.mj_step(m, d, nstep=round(SETTLE_TIME / m.opt.timestep))
-        self._start_xy = self.front_axle()
+        self.start_xy = self.front_axle()
         self.reading = self.radar.cast(m, d)
         self.steps = 0
         self._mid_paid = False
-        self.history = []
-        return self._observation(), self._info(terms=None, crashed=False, unstable=False)
+        if self.render_mode == "human":
+            self.render()
+        info = self._info(terms=None, crashed=False, unstable=False)
+        return self._observation(), info
 
-    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def step(
+        self, action: int | np.ndarray
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Hold ``action`` for one decision (``control_dt``)."""
         if not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
-        choice = self.actions[int(action)]
-        cmd = (
-            DriveCommand()
-            if choice is None
-            else self.drive.command_for(
-                choice, self.data, self.cfg.control_dt, self.cfg.tcb_step, self.cfg.tcb_speed
-            )
-        )
-        return self.step_command(cmd, driver="agent", action=int(action))
-
-    def follower_command(self) -> DriveCommand:
-        """Algorithm 1's command for the current radar reading."""
-        return self.follower.command(self.reading, self.handles.articulation_command(self.data))
-
-    def step_command(
-        self, cmd: DriveCommand, driver: str = "agent", action: int | None = None
-    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Hold ``cmd`` for one decision (the agent's and the wall-follower's steps alike)."""
+        following = self.follow_action is not None and int(action) == self.follow_action
+        if following:
+            cmd = self.follower.command(self.reading, self.handles.articulation_command(self.data))
+        else:
+            cmd = self.task.command(action)
         m, d, h, cfg = self.model, self.data, self.handles, self.cfg
-        start_before = self.distance_to(self._start_xy)
+        start_before = self.distance_to(self.start_xy)
         goal_before = self.distance_to(self.scenario.goal)
         crashed = unstable = False
         warnings_before = _warning_count(d)
+        stop = False
         for seg in self.drive.plan(d, cmd, cfg.control_dt):
             d.ctrl[:] = seg.ctrl
             left = seg.steps
-            while left > 0:
+            while left > 0 and not stop:
                 n = min(left, self._chunk)
                 mujoco.mj_step(m, d, nstep=n)
                 left -= n
-                if self.on_chunk is not None:
-                    self.on_chunk()
+                if self._viewer is not None:
+                    self._sync_viewer(n * m.opt.timestep)
                 unstable = _warning_count(d) > warnings_before or not h.state_is_finite(d)
                 crashed = crashed or self.contacts.crashed(d)
-                if unstable or (crashed and cfg.terminate_on_crash):
-                    break
-            if unstable or (crashed and cfg.terminate_on_crash):
+                stop = unstable or (crashed and cfg.terminate_on_crash)
+            if stop:
                 break
         self.steps += 1
         self.reading = self.radar.cast(m, d)
         articulation = h.articulation(d)
-        mid_after = self.distance_to(self.scenario.mid)
         facts = StepFacts(
             start_before=start_before,
-            start_after=self.distance_to(self._start_xy),
+            start_after=self.distance_to(self.start_xy),
             goal_before=goal_before,
             goal_after=self.distance_to(self.scenario.goal),
-            mid_after=mid_after,
+            mid_after=self.distance_to(self.scenario.mid),
             d_left=self.reading.d_left,
             d_right=self.reading.d_right,
             articulation=articulation,
@@ -337,27 +247,15 @@ class LhdTunnelEnv(gym.Env):
         terminated = at_goal or unstable or (crashed and cfg.terminate_on_crash)
         truncated = (not terminated) and self.steps >= cfg.scenario.max_steps
         speed, gamma, _ = self.drive.clip(cmd, d)
-        self.history.append(
-            StepRecord(
-                driver=driver,
-                action=action,
-                speed=speed,
-                articulation=gamma,
-                reward=reward,
-                terms=terms,
-                front_axle=tuple(float(v) for v in self.front_axle()),
-                rear_axle=tuple(float(v) for v in d.site_xpos[h.rear_axle, :2]),
-                heading_front=h.front_heading(d),
-                heading_rear=h.rear_heading(d),
-                articulation_measured=articulation,
-                speed_measured=h.wheel_speed(d),
-                time=float(d.time),
-            )
-        )
         info = self._info(terms, crashed, unstable)
-        info["driver"] = driver
-        if self.on_step is not None:
-            self.on_step(self)
+        info.update(
+            driver=FOLLOWER if following else AGENT,
+            action=None if following else _action_value(action),
+            command=(speed, gamma),
+            rear_axle=d.site_xpos[h.rear_axle, :2].copy(),
+            heading_front=h.front_heading(d),
+            heading_rear=h.rear_heading(d),
+        )
         return self._observation(), reward, terminated, truncated, info
 
     def _info(
@@ -365,12 +263,12 @@ class LhdTunnelEnv(gym.Env):
     ) -> dict[str, Any]:
         d, h, r = self.data, self.handles, self.reading
         articulation = h.articulation(d)
+        at_goal = goal_reached(self.cfg.reward, self.distance_to(self.scenario.goal), articulation)
         info: dict[str, Any] = {
             "crashed": crashed,
             "unstable": unstable,
-            "goal_reached": goal_reached(
-                self.cfg.reward, self.distance_to(self.scenario.goal), articulation
-            ),
+            "goal_reached": at_goal,
+            "is_success": at_goal,
             "mid_reached": mid_reached(
                 self.cfg.reward, self.distance_to(self.scenario.mid), articulation
             ),
@@ -388,22 +286,51 @@ class LhdTunnelEnv(gym.Env):
 
     # --- rendering ------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
+        if self.render_mode == "human":
+            if self._viewer is None:
+                import mujoco.viewer  # the GUI viewer only when a person watches
+
+                self._viewer = mujoco.viewer.launch_passive(
+                    self.model, self.data, key_callback=self.viewer_key_callback
+                )
+                chase_camera(self._viewer.cam, self.model)
+            self._viewer.sync()
+            return None
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.model, height=480, width=640)
-        cam = mujoco.MjvCamera()
-        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        cam.trackbodyid = self.handles.front_frame
-        cam.distance, cam.elevation = 18.0, -35.0
-        cam.azimuth = math.degrees(self.handles.front_heading(self.data)) + 180.0
-        self._renderer.update_scene(self.data, cam)
+        self._renderer.update_scene(self.data, camera=C.CHASE_CAMERA)
         return self._renderer.render()
+
+    def viewer_running(self) -> bool:
+        """Whether the ``human`` viewer window is still open."""
+        return self._viewer is not None and self._viewer.is_running()
+
+    def _sync_viewer(self, sim_seconds: float) -> None:
+        self._viewer.sync()
+        if self.realtime > 0:
+            time.sleep(sim_seconds / self.realtime)
 
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+
+def chase_camera(cam: mujoco.MjvCamera, model: mujoco.MjModel) -> None:
+    """Point a viewer's camera at the machine's ``chase`` camera (behind it, in the tunnel)."""
+    cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+    cam.fixedcamid = model.camera(C.CHASE_CAMERA).id
+
+
+def _action_value(action: int | np.ndarray) -> int | list[float]:
+    if isinstance(action, np.ndarray) and action.ndim > 0:
+        return [float(v) for v in action]
+    return int(action)
 
 
 def _warning_count(d: mujoco.MjData) -> int:

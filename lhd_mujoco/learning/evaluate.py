@@ -5,19 +5,21 @@ to goal, path length and articulation reversals."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from lhd_mujoco.config import to_dict
+from lhd_mujoco.envs.make import action_names, inner, make_env
+from lhd_mujoco.envs.rollout import rollout
+from lhd_mujoco.envs.scenario import scenario_config
+from lhd_mujoco.learning.train import Run, load_policy
 from lhd_mujoco.recording.episode import EpisodeLog
-from lhd_mujoco.learning.experiment import inner, make_env
 from lhd_mujoco.recording.rerun_stream import recording
-from lhd_mujoco.learning.train import Run, action_names, load_policy
+from lhd_mujoco.util.atomic import atomic_write_json, atomic_write_text
 
 #: Arrows as the paper's tables draw the actions (decrease = turn right in this model).
 ARROWS = {
@@ -115,9 +117,14 @@ class EvalReport:
 
 
 def evaluate(
-    root: Path, episodes: int = 10, record: bool = True, progress: bool = True
+    root: Path,
+    episodes: int = 10,
+    record: bool = True,
+    progress: bool = True,
+    scenario: str | None = None,
 ) -> EvalReport:
-    """Run the greedy policy of the run in ``root``; writes ``eval/`` there."""
+    """Run the greedy policy of the run in ``root``; writes ``eval/`` there (``eval_<scenario>/``
+    when ``scenario``, a bundled name or a TOML file, replaces the one it trained on)."""
     from tqdm import tqdm
 
     run = Run(root)
@@ -125,7 +132,12 @@ def evaluate(
     if not run.policy.is_file():
         raise FileNotFoundError(f"{run.root}: the run has no policy.pt yet (is it finished?)")
     q, meta = load_policy(run.policy)
-    env = make_env(cfg)
+    env_cfg = cfg.env
+    out = run.root / "eval"
+    if scenario is not None:
+        env_cfg = dataclasses.replace(env_cfg, scenario=scenario_config(scenario))
+        out = run.root / f"eval_{Path(scenario).stem}"
+    env = make_env(env_cfg, cfg.algorithm)
     lhd = inner(env)
     names = action_names(env)
     if meta["observation_names"] != lhd.observation_names():
@@ -133,56 +145,51 @@ def evaluate(
             f"{run.policy}: trained on {meta['observation_names']}, "
             f"the environment gives {lhd.observation_names()}"
         )
-    out = run.root / "eval"
-    out.mkdir(exist_ok=True)
+
+    def greedy(obs: np.ndarray) -> tuple[int, np.ndarray]:
+        with torch.no_grad():
+            qv = q(torch.as_tensor(obs)[None])[0].numpy()
+        return int(np.argmax(qv)), qv
+
     rows = []
     target = out / "eval.rrd" if record else None
     with recording(target, f"{cfg.name}-eval") as rec:
         for i in tqdm(range(episodes), disable=not progress, desc="eval", unit="ep"):
             seed = EVAL_SEED + i
+            on_step = None
             if rec is not None:
                 rec.log_world(lhd)
                 rec.begin_episode(i)
-                state = {"q": None}
-                lhd.on_step = lambda e, s=state, ep=i: rec.log_step(
-                    e, ep, s["q"] if e.history[-1].driver == "agent" else None, names
-                )
-            obs, info = env.reset(seed=seed)
-            done = bool(info.get("episode_over", False))
-            while not done:
-                with torch.no_grad():
-                    qv = q(torch.as_tensor(obs)[None])[0].numpy()
-                if rec is not None:
-                    state["q"] = qv
-                obs, _, term, trunc, info = env.step(int(np.argmax(qv)))
-                done = term or trunc
-            lhd.on_step = None
-            log = EpisodeLog.from_env(
-                lhd, seed, i, success=bool(info["goal_reached"]), crashed=bool(info["crashed"])
+
+                def on_step(e, record, qv, ep=i) -> None:
+                    rec.log_step(e, record, ep, qv, names)
+
+            ep = rollout(env, greedy, seed, on_step=on_step)
+            log = EpisodeLog.from_episode(
+                ep, to_dict(lhd.cfg), i, success=ep.success, crashed=ep.crashed
             )
             if rec is not None:
-                rec.end_episode(i, log.outcome["return"])
+                rec.end_episode(i, ep.episode_return)
             steps = log.steps
             rows.append(
                 {
                     "episode": i,
                     "seed": seed,
-                    "return": log.outcome["return"],
-                    "agent_return": float(sum(s.reward for s in steps if s.driver == "agent")),
-                    "success": bool(info["goal_reached"]),
-                    "crash": bool(info["crashed"]),
-                    "time_to_goal": float(lhd.data.time) if info["goal_reached"] else math.nan,
+                    "return": ep.episode_return,
+                    "agent_return": ep.agent_return,
+                    "success": ep.success,
+                    "crash": ep.crashed,
+                    "time_to_goal": ep.sim_time if ep.success else math.nan,
                     "path_length": path_length(log),
                     "reversals": articulation_reversals([s.articulation for s in steps]),
                     "actions": [names[s.action] for s in steps if s.driver == "agent"],
-                    "agent_steps": log.outcome["agent_steps"],
-                    "follower_steps": log.outcome["follower_steps"],
+                    "agent_steps": ep.agent_steps,
+                    "follower_steps": ep.follower_steps,
+                    "progress": ep.progress,
                 }
             )
             log.save(out / "episodes" / f"episode_{i:05d}.json")
     report = EvalReport(cfg.name, rows)
-    tmp = out / ".eval.json.tmp"
-    tmp.write_text(json.dumps({"summary": report.summary, "episodes": rows}, indent=2))
-    os.replace(tmp, out / "eval.json")
-    (out / "eval.md").write_text("\n".join(report.lines()) + "\n\n" + report.table() + "\n")
+    atomic_write_json(out / "eval.json", {"summary": report.summary, "episodes": rows}, indent=2)
+    atomic_write_text(out / "eval.md", "\n".join(report.lines()) + "\n\n" + report.table() + "\n")
     return report

@@ -4,45 +4,15 @@ resolved into an :class:`ExperimentCfg`, and the environment each algorithm trai
 from __future__ import annotations
 
 import dataclasses
-import sys
 from pathlib import Path
 from typing import Any
 
 from lhd_mujoco import paths
-from lhd_mujoco.config import ExperimentCfg, from_dict, load_toml
-from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.config import ExperimentCfg, apply_overrides, from_dict, load_toml
 from lhd_mujoco.envs.rewards import reward_config
 from lhd_mujoco.envs.scenario import scenario_config
-from lhd_mujoco.envs.tcb import TcbEnv
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 ALGORITHMS = ("dqn", "tcb_dqn")
-
-
-def _set_dotted(tree: dict[str, Any], dotted: str, value: Any) -> None:
-    keys = dotted.split(".")
-    node = tree
-    for key in keys[:-1]:
-        node = node.setdefault(key, {})
-        if not isinstance(node, dict):
-            raise ValueError(f"override {dotted}: {key} is not a table")
-    node[keys[-1]] = value
-
-
-def parse_override(text: str) -> tuple[str, Any]:
-    """``key.sub=value`` with value a TOML literal (bare words are strings)."""
-    key, sep, raw = text.partition("=")
-    if not sep or not key.strip():
-        raise ValueError(f"override {text!r}: expected key=value, e.g. dqn.hidden=20")
-    try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw.strip()
-    return key.strip(), value
 
 
 def _expand_names(tree: dict[str, Any]) -> dict[str, Any]:
@@ -75,23 +45,10 @@ def load_experiment(
         tree = load_toml(path)
         where = str(path)
     tree = _expand_names(tree)  # named scenario / reward first, so overrides can refine them
-    for text in overrides or []:
-        key, value = parse_override(text)
-        _set_dotted(tree, key, value)
+    tree = apply_overrides(tree, overrides)
     cfg = from_dict(ExperimentCfg, _expand_names(tree), where=where)
     if cfg.algorithm not in ALGORITHMS:
         raise ValueError(f"{where}: algorithm {cfg.algorithm!r} is not one of {ALGORITHMS}")
     if cfg.episodes < 1:
         raise ValueError(f"{where}: episodes must be at least 1")
     return cfg
-
-
-def make_env(cfg: ExperimentCfg, **kwargs: Any) -> LhdTunnelEnv | TcbEnv:
-    """The environment the experiment's algorithm trains on (plain for DQN, TCB for TCB-DQN)."""
-    if cfg.algorithm == "tcb_dqn":
-        return TcbEnv(config=cfg.env, **kwargs)
-    return LhdTunnelEnv(config=cfg.env, **kwargs)
-
-
-def inner(env: LhdTunnelEnv | TcbEnv) -> LhdTunnelEnv:
-    return env.lhd if isinstance(env, TcbEnv) else env

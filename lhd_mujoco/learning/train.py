@@ -26,10 +26,11 @@ import numpy as np
 import torch
 
 from lhd_mujoco import paths
-from lhd_mujoco.learning.dqn import DQNAgent, QNetwork
 from lhd_mujoco.config import ExperimentCfg, from_dict, to_dict
+from lhd_mujoco.envs.make import action_names, inner, make_env
+from lhd_mujoco.envs.rollout import rollout
+from lhd_mujoco.learning.dqn import DQNAgent, QNetwork
 from lhd_mujoco.recording.episode import EpisodeLog
-from lhd_mujoco.learning.experiment import inner, make_env
 from lhd_mujoco.recording.rerun_stream import Recorder, recording
 
 CSV_FIELDS = [
@@ -56,10 +57,6 @@ SEED_STRIDE = 100_003
 
 class RunExistsError(RuntimeError):
     pass
-
-
-def action_names(env) -> list[str]:
-    return [a.name.lower() if a is not None else "hold" for a in inner(env).actions]
 
 
 def episode_seed(cfg: ExperimentCfg, episode: int) -> int:
@@ -94,71 +91,58 @@ def run_episode(
     recorder: Recorder | None = None,
     learn: bool = True,
 ) -> EpisodeResult:
-    """One episode: act, store transitions and learn (unless ``greedy`` / not ``learn``)."""
+    """One episode of the shared rollout loop: act, store transitions and learn (unless
+    ``greedy`` / not ``learn``), and stream it to ``recorder``."""
     lhd = inner(env)
     names = action_names(env)
-    pending_q: dict[str, np.ndarray | None] = {"q": None}
+    losses, qs = [], []
+
+    def on_transition(obs, action, reward, obs2, terminated, info) -> None:
+        stats = agent.observe(obs, action, reward, obs2, terminated, int(info.get("tcb_steps", 1)))
+        if stats is not None:
+            losses.append(stats.loss)
+            qs.append(stats.q_mean)
+
+    on_step = None
     if recorder is not None:
         recorder.log_world(lhd)
         recorder.begin_episode(episode)
 
-        def on_step(e) -> None:
-            q = pending_q["q"] if e.history[-1].driver == "agent" else None
-            recorder.log_step(e, episode, q, names)
+        def on_step(e, record, q) -> None:
+            recorder.log_step(e, record, episode, q, names)
 
-        lhd.on_step = on_step
-    t0 = time.perf_counter()
-    obs, info = env.reset(seed=seed)
-    done = bool(info.get("episode_over", False))
-    losses, qs = [], []
-    while not done:
-        action, q = agent.act(obs, greedy=greedy)
-        pending_q["q"] = q
-        obs2, reward, terminated, truncated, info = env.step(action)
-        if learn:
-            stats = agent.observe(
-                obs, action, reward, obs2, terminated, int(info.get("tcb_steps", 1))
-            )
-            if stats is not None:
-                losses.append(stats.loss)
-                qs.append(stats.q_mean)
-        obs = obs2
-        done = terminated or truncated
-    lhd.on_step = None
-    steps = lhd.history
-    total = float(sum(s.reward for s in steps))
+    ep = rollout(
+        env,
+        lambda obs: agent.act(obs, greedy=greedy),
+        seed,
+        on_transition=on_transition if learn else None,
+        on_step=on_step,
+    )
+    info = ep.final_info
     row = {
         "episode": episode,
-        "return": total,
-        "agent_return": float(sum(s.reward for s in steps if s.driver == "agent")),
-        "length": len(steps),
-        "agent_steps": sum(s.driver == "agent" for s in steps),
-        "follower_steps": sum(s.driver == "follower" for s in steps),
-        "success": int(bool(info["goal_reached"])),
-        "crash": int(bool(info["crashed"])),
-        "mid_reached": int(any(s.terms.get("mid", 0.0) != 0.0 for s in steps)),
+        "return": ep.episode_return,
+        "agent_return": ep.agent_return,
+        "length": len(ep.steps),
+        "agent_steps": ep.agent_steps,
+        "follower_steps": ep.follower_steps,
+        "success": int(ep.success),
+        "crash": int(ep.crashed),
+        "mid_reached": int(ep.mid_reached),
         "final_distance": float(info["distance_to_goal"]),
-        "progress": route_progress(lhd),
-        "sim_time": float(lhd.data.time),
+        "progress": ep.progress,
+        "sim_time": ep.sim_time,
         "epsilon": agent.epsilon,
         "loss": float(np.mean(losses)) if losses else math.nan,
         "q_mean": float(np.mean(qs)) if qs else math.nan,
-        "wall_time": time.perf_counter() - t0,
+        "wall_time": ep.wall_time,
     }
-    log = EpisodeLog.from_env(
-        lhd, seed, episode, success=bool(row["success"]), crashed=bool(row["crash"])
+    log = EpisodeLog.from_episode(
+        ep, to_dict(lhd.cfg), episode, success=ep.success, crashed=ep.crashed
     )
     if recorder is not None:
-        recorder.end_episode(episode, total)
+        recorder.end_episode(episode, ep.episode_return)
     return EpisodeResult(row, log)
-
-
-def route_progress(lhd) -> float:
-    """The furthest distance along the scenario's route the front axle reached [m]."""
-    route = lhd.scenario.route
-    if route is None or not lhd.history:
-        return math.nan
-    return max(route.project(np.asarray(s.front_axle)) for s in lhd.history)
 
 
 class Run:
@@ -337,7 +321,7 @@ def train(
 
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
-    env = make_env(cfg)
+    env = make_env(cfg.env, cfg.algorithm)
     lhd = inner(env)
     agent = DQNAgent(
         env.observation_space.shape[0],

@@ -13,9 +13,9 @@ import math
 import mujoco
 import numpy as np
 
+from lhd_mujoco import names as C
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg
-from lhd_mujoco import names as C
 
 #: Tyre half width [m] (26.5R25: 0.67 m section width).
 TYRE_HALF_WIDTH = 0.335

@@ -21,8 +21,8 @@ import math
 import mujoco
 import numpy as np
 
-from lhd_mujoco.config import RadarCfg
 from lhd_mujoco import names as C
+from lhd_mujoco.config import RadarCfg
 
 
 def fan_tangents(n_rays: int, half_angle_deg: float) -> np.ndarray:

@@ -13,8 +13,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg
 from lhd_mujoco import names as C
+from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg
 from lhd_mujoco.machine.lhd import lhd_spec
 from lhd_mujoco.machine.radar import configure_radar
 from lhd_mujoco.tunnel.procedural import ProceduralTunnel
@@ -156,6 +156,28 @@ class ContactClassifier:
     def crashed(self, data: mujoco.MjData) -> bool:
         """Whether any vehicle-tunnel contact other than a tyre on the floor exists now."""
         return bool(self.crash_mask(data).any())
+
+    def clearance(self, model: mujoco.MjModel, data: mujoco.MjData) -> StartClearance:
+        """The deepest crash contact now (after ``mj_forward``), if any."""
+        mask = self.crash_mask(data)
+        if not mask.any():
+            return StartClearance(False, 0.0, "")
+        i = min(np.flatnonzero(mask), key=lambda k: float(data.contact.dist[k]))
+        g1, g2 = (int(g) for g in data.contact.geom[i])
+        pair = f"{model.geom(g1).name or g1} / {model.geom(g2).name or g2}"
+        return StartClearance(True, -float(data.contact.dist[i]), pair)
+
+
+@dataclasses.dataclass(frozen=True)
+class StartClearance:
+    """Whether the machine touches the tunnel where it stands, how deep [m] and where."""
+
+    touching: bool
+    depth: float
+    geoms: str
+
+    def describe(self) -> str:
+        return f"{self.geoms} overlap by {100 * self.depth:.0f} cm" if self.touching else "free"
 
 
 def vehicle_tunnel_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[Contact]:

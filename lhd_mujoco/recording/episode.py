@@ -5,18 +5,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from lhd_mujoco.config import EnvCfg, from_dict, to_dict
-from lhd_mujoco.machine.drive import DriveCommand
-from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv, StepRecord
+from lhd_mujoco.config import EnvCfg, from_dict
+from lhd_mujoco.envs.history import EpisodeHistory, Listener, StepRecord
+from lhd_mujoco.envs.rollout import Episode
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.util.atomic import atomic_write_json
 
-FORMAT = "lhd_mujoco.recording.episode/1"
+FORMAT = "lhd_mujoco.episode/1"
 
 
 @dataclasses.dataclass
@@ -31,9 +31,12 @@ class EpisodeLog:
     outcome: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @classmethod
-    def from_env(cls, env: LhdTunnelEnv, seed: int, episode: int = 0, **outcome: Any) -> EpisodeLog:
-        steps = list(env.history)
-        log = cls(to_dict(env.cfg), seed, steps, episode)
+    def from_episode(
+        cls, ep: Episode, env_config: dict[str, Any], episode: int = 0, **outcome: Any
+    ) -> EpisodeLog:
+        """The log of a rollout (``env_config``: ``to_dict`` of the environment's EnvCfg)."""
+        steps = list(ep.steps)
+        log = cls(env_config, ep.seed, steps, episode)
         log.outcome = {
             "return": float(sum(s.reward for s in steps)),
             "length": len(steps),
@@ -64,13 +67,7 @@ class EpisodeLog:
 
     def save(self, path: str | Path) -> Path:
         """Write atomically (a temporary file renamed into place)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
-        with os.fdopen(fd, "w") as f:
-            json.dump(self.to_json(), f)
-        os.replace(tmp, path)
-        return path
+        return atomic_write_json(path, self.to_json())
 
     @classmethod
     def load(cls, path: str | Path) -> EpisodeLog:
@@ -102,21 +99,26 @@ class EpisodeLog:
         )
 
 
-def replay(log: EpisodeLog, env: LhdTunnelEnv | None = None, on_step=None) -> LhdTunnelEnv:
-    """Re-simulate ``log`` from its commands; returns the environment at the episode's end.
+def replay(
+    log: EpisodeLog, env: LhdTunnelEnv | None = None, on_step: Listener | None = None
+) -> EpisodeHistory:
+    """Re-simulate ``log`` from its commands; returns the history stack at the episode's end
+    (``.steps`` the re-simulated records, ``.unwrapped`` the environment).
 
-    The commands (speed and articulation targets) of each step are replayed in order, so the
-    result does not depend on the policy, the wall-follower or the action set that produced them.
+    The commands (speed and articulation targets) of each step are sent in order through the
+    ``command`` action set, so the result does not depend on the policy, the wall-follower or the
+    action set that produced them. ``env`` (made with ``action_set="command"``) may be passed to
+    watch it, e.g. in the ``human`` render mode.
     """
     if env is None:
-        env = LhdTunnelEnv(from_dict(EnvCfg, log.env_config, where="episode env_config"))
-    env.reset(seed=log.seed)
+        cfg = from_dict(EnvCfg, {**log.env_config, "action_set": "command"}, where="episode")
+        env = LhdTunnelEnv(cfg)
+    if env.cfg.action_set != "command":
+        raise ValueError("replay needs an environment with action_set='command'")
+    stack = EpisodeHistory(env)
+    if on_step is not None:
+        stack.listeners.append(on_step)
+    stack.reset(seed=log.seed)
     for step in log.steps:
-        env.step_command(
-            DriveCommand(speed=step.speed, articulation=step.articulation),
-            driver=step.driver,
-            action=step.action,
-        )
-        if on_step is not None:
-            on_step(env)
-    return env
+        stack.step(np.array([step.speed, step.articulation]))
+    return stack

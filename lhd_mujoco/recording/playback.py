@@ -1,15 +1,14 @@
-"""``lhd replay``: open a recording in the rerun viewer, or re-simulate a recorded episode from
-its command log in the MuJoCo viewer (exactly: the same commands on the same model)."""
+"""``lhd replay``: open a recording in the rerun viewer; find a run's recorded episode (the
+MuJoCo viewer's exact re-simulation is in :mod:`lhd_mujoco.viewer`)."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
-import time
 from pathlib import Path
 
-from lhd_mujoco.recording.episode import EpisodeLog, replay
 from lhd_mujoco.learning.train import Run
+from lhd_mujoco.recording.episode import EpisodeLog
 
 
 def check_recording(path: Path) -> int:
@@ -35,29 +34,3 @@ def find_episode(run_dir: Path, episode: int, eval_episodes: bool = False) -> Ep
     if eval_episodes:
         return EpisodeLog.load(run_dir / "eval" / "episodes" / f"episode_{episode:05d}.json")
     return Run(run_dir).episode_log(episode)
-
-
-def replay_in_viewer(
-    run_dir: Path, episode: int, eval_episodes: bool = False, realtime: float = 1.0
-) -> None:
-    """Re-simulate the episode in the MuJoCo viewer at ``realtime`` x speed."""
-    import mujoco.viewer
-
-    from lhd_mujoco.config import EnvCfg, from_dict
-    from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
-
-    log = find_episode(run_dir, episode, eval_episodes)
-    env = LhdTunnelEnv(from_dict(EnvCfg, log.env_config, where="episode env_config"))
-    env.reset(seed=log.seed)
-    with mujoco.viewer.launch_passive(env.model, env.data) as viewer:
-
-        def show() -> None:
-            viewer.sync()
-            time.sleep(env.cfg.crash_check_dt / max(realtime, 1e-3))
-
-        env.on_chunk = show
-        replay(log, env)
-        print(f"episode {episode}: {len(log.steps)} steps re-simulated; close the viewer to exit")
-        while viewer.is_running():
-            viewer.sync()
-            time.sleep(0.05)

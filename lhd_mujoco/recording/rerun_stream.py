@@ -28,6 +28,7 @@ import numpy as np
 import rerun as rr
 
 from lhd_mujoco import names as C
+from lhd_mujoco.envs.history import StepRecord
 from lhd_mujoco.machine.scene import tunnel_geom_name
 
 APP_ID = "lhd_mujoco"
@@ -164,13 +165,13 @@ class Recorder:
     def log_step(
         self,
         env,
+        step: StepRecord,
         episode: int,
         q_values: np.ndarray | None = None,
         action_names: list[str] | None = None,
     ) -> None:
-        """The state after the environment's latest step."""
+        """The state after the environment's latest step (``step``, its record)."""
         rec, m, d = self.rec, env.model, env.data
-        step = env.history[-1]
         self.decision += 1
         rec.set_time("decision", sequence=self.decision)
         rec.set_time("sim_time", duration=float(d.time))

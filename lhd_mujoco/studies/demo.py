@@ -7,10 +7,11 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from lhd_mujoco.envs.make import inner, make_env
 from lhd_mujoco.learning.evaluate import evaluate
-from lhd_mujoco.learning.experiment import inner, load_experiment, make_env
-from lhd_mujoco.viz.plots import stages_of, trajectories_png
+from lhd_mujoco.learning.experiment import load_experiment
 from lhd_mujoco.learning.train import Run, train
+from lhd_mujoco.viz.plots import stages_of, trajectories_png
 
 
 def run_demo(
@@ -23,7 +24,7 @@ def run_demo(
         f"[1/4] tunnel: {cfg.env.scenario.tunnel} "
         "(built from its scan through the import pipeline on first use, then cached)"
     )
-    env = make_env(cfg)  # resolving the scenario builds or reuses the tunnel
+    env = make_env(cfg.env, cfg.algorithm)  # resolving the scenario builds or reuses the tunnel
     lhd = inner(env)
     print(
         f"      {lhd.model.ngeom} geoms; start {lhd.scenario.start[:2].round(1)}, "

@@ -19,7 +19,6 @@ import dataclasses
 import math
 import os
 import platform
-import shutil
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -27,8 +26,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from lhd_mujoco import paths
 
 PAPER = {
     "table4": {  # group: mean, std, min, median, max of episodes 100-140 (the paper's Table 4)
@@ -277,59 +274,3 @@ def versions() -> dict[str, str]:
     out["lhd_mujoco"] = __version__
     out["machine"] = f"{platform.machine()}, {os.cpu_count()} cores"
     return out
-
-
-def main(
-    out_dir: Path,
-    quick: bool,
-    jobs: int | None,
-    ray_address: str | None,
-    seeds: int = 5,
-    log: Callable[[str], None] = print,
-) -> Path:
-    """Run the whole study and write ``out_dir/results.md`` (returns its path)."""
-    from lhd_mujoco.studies.paper_report import write_report
-
-    t0 = time.perf_counter()
-    plan = Plan.quick() if quick else Plan.full(seeds)
-    specs = plan_runs(plan)
-    runs_dir = out_dir.parent / f"{out_dir.name}-runs" if quick else paths.RUNS_DIR / "paper"
-    jobs = jobs or os.cpu_count() or 1
-    where = f"on Ray at {ray_address}" if ray_address else f"{jobs} local processes at a time"
-    log(f"lhd experiment paper: {len(specs)} runs ({'quick' if quick else 'full'}), {where}")
-    log(f"  runs: {runs_dir}")
-    results = run_all(specs, runs_dir, jobs, ray_address, log)
-    for spec, result in zip(specs, results, strict=True):
-        result["spec"] = spec
-    tmp = out_dir.with_name(f".{out_dir.name}.tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    if out_dir.exists():
-        shutil.copytree(out_dir, tmp)
-    else:
-        tmp.mkdir(parents=True)
-    report = write_report(
-        plan,
-        results,
-        tmp,
-        runtime=time.perf_counter() - t0,
-        quick=quick,
-        command=_command(quick, jobs, ray_address, seeds),
-        where=where,
-    )
-    if out_dir.exists():
-        shutil.rmtree(out_dir)
-    os.replace(tmp, out_dir)
-    log(f"written: {out_dir / report.name}")
-    return out_dir / report.name
-
-
-def _command(quick: bool, jobs: int, ray: str | None, seeds: int) -> str:
-    cmd = "tools/run lhd experiment paper"
-    if quick:
-        cmd += " --quick"
-    if seeds != 5 and not quick:
-        cmd += f" --seeds {seeds}"
-    if ray:
-        cmd += f" --ray {ray}"
-    return cmd

@@ -10,7 +10,14 @@ from typing import Any
 
 import numpy as np
 
+from lhd_mujoco.envs.history import EpisodeHistory
+from lhd_mujoco.envs.make import inner, make_env
+from lhd_mujoco.envs.rollout import follower_policy, rollout
+from lhd_mujoco.envs.tasks import TASKS
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 from lhd_mujoco.learning.evaluate import actions_table
+from lhd_mujoco.learning.experiment import load_experiment
+from lhd_mujoco.learning.train import Run
 from lhd_mujoco.studies.paper import (
     PAPER,
     Plan,
@@ -21,6 +28,7 @@ from lhd_mujoco.studies.paper import (
     load_rows,
     versions,
 )
+from lhd_mujoco.viz.plots import stages_of, trajectories_png
 
 CONVERGENCE = (
     "the first episode from which the success rate over the next 20 episodes is at least 80 % "
@@ -111,8 +119,6 @@ def _reachability(figures: Path, tunnel: Path) -> str:
 
 
 def _last_episodes(root: str, n: int = 10) -> list[tuple[str, list[str], list[str]]]:
-    from lhd_mujoco.learning.train import Run
-
     logs = Run(Path(root)).episode_logs()[-n:]
     names = _action_names(root)
     out = []
@@ -124,37 +130,26 @@ def _last_episodes(root: str, n: int = 10) -> list[tuple[str, list[str], list[st
 
 
 def _action_names(root: str) -> list[str]:
-    from lhd_mujoco.envs.tunnel_env import ACTION_SETS
-    from lhd_mujoco.learning.train import Run
-
     cfg = Run(Path(root)).experiment()
-    return [a.name.lower() if a is not None else "hold" for a in ACTION_SETS[cfg.env.action_set]]
+    return TASKS[cfg.env.action_set].action_names()
 
 
 def manual_row(experiment: str) -> tuple[str, list[str], list[str]]:
     """The wall-follower's drive of a scenario, as the paper's DQN actions ("manual" row):
     a step that turns the articulation left or right shows as that turn, otherwise forward."""
-    import math as m
-
-    from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
-    from lhd_mujoco.learning.experiment import load_experiment
-
     cfg = load_experiment(experiment)
-    env = LhdTunnelEnv(cfg.env)
-    env.reset(seed=0)
-    acts, score = [], 0.0
-    for _ in range(cfg.env.scenario.max_steps):
-        before = env.handles.articulation_command(env.data)
-        cmd = env.follower_command()
-        _, r, term, trunc, info = env.step_command(cmd, driver="agent")
-        score += r
-        turn = (cmd.articulation or before) - before
+    env = EpisodeHistory(LhdTunnelEnv(cfg.env, follower_action=True))
+    ep = rollout(env, follower_policy(env), seed=0)
+    acts, before = [], 0.0
+    for step in ep.steps:
+        turn = step.articulation - before
+        before = step.articulation
         acts.append(
-            "left" if turn > m.radians(1) else "right" if turn < -m.radians(1) else "forward"
+            "left" if turn > math.radians(1) else "right" if turn < -math.radians(1) else "forward"
         )
-        if term or trunc:
-            break
-    outcome = "" if info["goal_reached"] else " (did not reach the goal)"
+    outcome = "" if ep.success else " (did not reach the goal)"
+    score = ep.episode_return
+
     return "manual (wall-follower)", acts, [f"{score:.2f}{outcome}"]
 
 
@@ -412,9 +407,8 @@ def write_report(
         "(`dqn_network.toml`). An intersection counts as passed when the front axle gets 5 m "
         "beyond it along the route.\n"
     )
-    from lhd_mujoco.learning.experiment import inner, load_experiment, make_env
-
-    env = make_env(load_experiment("tcb_dqn_network"))
+    net = load_experiment("tcb_dqn_network")
+    env = make_env(net.env, net.algorithm)
     lhd = inner(env)
     route = lhd.scenario.route
     junction_s = lhd.scenario.junctions_along_route()
@@ -500,9 +494,6 @@ def write_report(
     add(f"![network curves]({_save(fig, figs / 'network_curves.png')})\n")
     tcb = _by(results, "robustness", "tcb")
     if tcb:
-        from lhd_mujoco.viz.plots import stages_of, trajectories_png
-        from lhd_mujoco.learning.train import Run
-
         logs = Run(Path(tcb[0]["root"])).episode_logs()
         path = trajectories_png(
             lhd.model,

@@ -16,11 +16,11 @@ import mujoco
 import numpy as np
 
 from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg
-from lhd_mujoco.machine.drive import Drive, DriveCommand
 from lhd_mujoco.control.pursuit import PolylinePath, PurePursuit
+from lhd_mujoco.machine.drive import Drive, DriveCommand
 from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state, zbar_loop_violation
-from lhd_mujoco.machine.scene import ContactClassifier, Pose, TunnelSource, build_scene
 from lhd_mujoco.machine.radar import Radar
+from lhd_mujoco.machine.scene import ContactClassifier, Pose, TunnelSource, build_scene
 
 
 @dataclasses.dataclass

@@ -272,7 +272,7 @@ class ImportParams:
 
     def with_overrides(self, overrides: dict[str, Any], where: str = "overrides") -> ImportParams:
         """A copy with ``{"section": {"key": value}}`` overrides applied (validated)."""
-        merged = _merge(self.to_dict(), overrides)
+        merged = _config.merge(self.to_dict(), overrides)
         try:
             return _config.from_dict(ImportParams, merged, where)
         except (ValueError, TypeError) as e:
@@ -307,16 +307,6 @@ class ImportParams:
         return self
 
 
-def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in over.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
 def load_params(
     preset: str | Path | None = None, overrides: dict[str, Any] | None = None
 ) -> ImportParams:
@@ -341,13 +331,10 @@ def load_params(
 
 def parse_assignment(text: str) -> dict[str, Any]:
     """``"surface.voxel=0.15"`` -> ``{"surface": {"voxel": 0.15}}`` (the value is TOML)."""
-    tomllib = _config.tomllib
-    key, sep, value = text.partition("=")
-    if not sep or "." not in key:
+    key = text.partition("=")[0]
+    if "." not in key or key.count(".") > 1:
         raise TunnelImportError("--set", f"expected SECTION.KEY=VALUE, got {text!r}")
-    section, _, name = key.strip().partition(".")
     try:
-        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        parsed = value.strip()  # a bare word: a string
-    return {section: {name: parsed}}
+        return _config.parse_override(text)
+    except ValueError:
+        raise TunnelImportError("--set", f"expected SECTION.KEY=VALUE, got {text!r}") from None

@@ -10,9 +10,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from lhd_mujoco.studies.route_drive import wall_footprints
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.rerun_stream import DRIVER_COLORS
+from lhd_mujoco.studies.route_drive import wall_footprints
 
 
 def _rgb(c: tuple[int, int, int]) -> tuple[float, float, float]:

@@ -1,0 +1,68 @@
+"""``lhd experiment paper``: run the paper's studies (``lhd_mujoco.studies.paper``) and write
+their report (``lhd_mujoco.studies.paper_report``)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from lhd_mujoco import paths
+from lhd_mujoco.studies.paper import Plan, plan_runs, run_all
+from lhd_mujoco.studies.paper_report import write_report
+
+
+def main(
+    out_dir: Path,
+    quick: bool,
+    jobs: int | None,
+    ray_address: str | None,
+    seeds: int = 5,
+    log: Callable[[str], None] = print,
+) -> Path:
+    """Run the whole study and write ``out_dir/results.md`` (returns its path)."""
+    t0 = time.perf_counter()
+    plan = Plan.quick() if quick else Plan.full(seeds)
+    specs = plan_runs(plan)
+    runs_dir = out_dir.parent / f"{out_dir.name}-runs" if quick else paths.RUNS_DIR / "paper"
+    jobs = jobs or os.cpu_count() or 1
+    where = f"on Ray at {ray_address}" if ray_address else f"{jobs} local processes at a time"
+    log(f"lhd experiment paper: {len(specs)} runs ({'quick' if quick else 'full'}), {where}")
+    log(f"  runs: {runs_dir}")
+    results = run_all(specs, runs_dir, jobs, ray_address, log)
+    for spec, result in zip(specs, results, strict=True):
+        result["spec"] = spec
+    tmp = out_dir.with_name(f".{out_dir.name}.tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    if out_dir.exists():
+        shutil.copytree(out_dir, tmp)
+    else:
+        tmp.mkdir(parents=True)
+    report = write_report(
+        plan,
+        results,
+        tmp,
+        runtime=time.perf_counter() - t0,
+        quick=quick,
+        command=_command(quick, jobs, ray_address, seeds),
+        where=where,
+    )
+    if out_dir.exists():
+        shutil.rmtree(out_dir)
+    os.replace(tmp, out_dir)
+    log(f"written: {out_dir / report.name}")
+    return out_dir / report.name
+
+
+def _command(quick: bool, jobs: int, ray: str | None, seeds: int) -> str:
+    cmd = "tools/run lhd experiment paper"
+    if quick:
+        cmd += " --quick"
+    if seeds != 5 and not quick:
+        cmd += f" --seeds {seeds}"
+    if ray:
+        cmd += f" --ray {ray}"
+    return cmd
