@@ -46,9 +46,7 @@ def test_wall_follower_drives_the_synthetic_straight_drift_end_to_end() -> None:
     """Algorithm 1 alone, from the start to 6 m before the capped far end, on the scan."""
     scenario = resolve_scenario(scenario_config("straight"))
     env = EpisodeHistory(
-        LhdTunnelEnv(
-            scenario="straight", resolved=scenario, action_set="tcb", follower_action=True
-        )
+        LhdTunnelEnv(scenario="straight", resolved=scenario, action_set="tcb", follower_action=True)
     )
     env.reset(seed=0)
     far_end = 60.0  # the scan stops at x = 60 m, where the importer capped the drift

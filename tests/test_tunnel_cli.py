@@ -9,6 +9,7 @@ import pytest
 from tunnel_fixtures import tube_points, write_pcd, write_xyz
 
 from lhd_mujoco.cli.tunnel import add_commands
+from lhd_mujoco.machine.envelope import import_params
 from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
 
 
@@ -98,7 +99,7 @@ def test_synth(tmp_path, capsys):
 
 
 def test_info_and_render(tmp_path, capsys):
-    result = ensure_synthetic_tunnel("intersection")
+    result = ensure_synthetic_tunnel("intersection", import_params())
     assert run(["tunnel", "info", str(result.out_dir)]) == 0
     assert "fidelity: median" in capsys.readouterr().out
     assert run(["tunnel", "render", str(result.out_dir), "-o", str(tmp_path)]) == 0

@@ -3,6 +3,7 @@ floor, caching, determinism, and a machine standing in the tunnel."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -15,6 +16,7 @@ from scipy.spatial import ConvexHull, cKDTree
 from tunnel_fixtures import tube_points, write_xyz
 
 from lhd_mujoco import names as C
+from lhd_mujoco.machine.envelope import envelope, import_params
 from lhd_mujoco.tunnel import quality, synth
 from lhd_mujoco.tunnel.errors import TunnelImportError
 from lhd_mujoco.tunnel.params import ImportParams
@@ -24,12 +26,12 @@ from lhd_mujoco.tunnel.topology import RouteGraph
 
 @pytest.fixture(scope="module")
 def straight():
-    return ensure_synthetic_tunnel("straight")
+    return ensure_synthetic_tunnel("straight", import_params())
 
 
 @pytest.fixture(scope="module")
 def intersection():
-    return ensure_synthetic_tunnel("intersection")
+    return ensure_synthetic_tunnel("intersection", import_params())
 
 
 # --- files and the MJCF contract -------------------------------------------------------------
@@ -160,7 +162,7 @@ def test_quality_thresholds(name, straight, intersection):
     assert q["fidelity"]["p95"] <= 0.30
     assert q["leaks"]["leaking"] == 0 and q["leaks"]["escaping_scanned_surface"] == 0
     assert q["leaks"]["ends_closed"] == q["leaks"]["ends"] >= 2
-    assert q["clearance"]["vehicle"] == "lhd"
+    assert set(q["clearance"]["vehicles"]) == {"lhd"}
     assert q["clearance"]["placements"] > 10 and q["clearance"]["touching"] == 0
     assert q["surface_to_scan"]["median"] < 0.05
     assert result.quality_passed
@@ -270,7 +272,7 @@ def test_cached_reimport(intersection):
 
     stamp = intersection.tunnel_xml.stat().st_mtime_ns
     t0 = time.perf_counter()
-    again = ensure_synthetic_tunnel("intersection")
+    again = ensure_synthetic_tunnel("intersection", import_params())
     assert again.cached and time.perf_counter() - t0 < 2.0
     assert again.manifest["cache_key"] == intersection.manifest["cache_key"]
     assert intersection.tunnel_xml.stat().st_mtime_ns == stamp
@@ -353,10 +355,9 @@ def test_lhd_drives_the_right_turn(intersection):
     assert report.progress > 0.95 * report.route_length
 
 
-def test_clearance_with_the_box_outline(intersection):
-    """The fallback vehicle (oriented boxes of the machine's outline) agrees: it fits."""
-    from lhd_mujoco.tunnel.params import QualityParams
-
+def test_clearance_per_machine_class(intersection):
+    """Each machine class gets its own figures: the project's machine fits the 5 m drifts, one
+    4.8 m wide fits nowhere (the scan leaves no room), and neither touches where it fits."""
     g = RouteGraph.load(intersection.route_json)
     zs = np.concatenate([e.polyline for e in g.edges.values()])
     tree = cKDTree(zs[:, :2])
@@ -364,7 +365,17 @@ def test_clearance_with_the_box_outline(intersection):
     def floor_z(xy):
         return zs[tree.query(np.asarray(xy)[:, :2])[1], 2]
 
-    box = quality.clearance(intersection.tunnel_xml, g, floor_z, QualityParams(vehicle="box"))
-    assert box["vehicle"] == "box"
-    assert box["placements"] == intersection.manifest["quality"]["clearance"]["placements"]
-    assert box["touching"] == 0
+    lhd = envelope()
+    wide = dataclasses.replace(lhd, name="wide", width=4.8)
+    params = dataclasses.replace(ImportParams().quality, vehicles=(lhd, wide))
+    out = quality.clearance(intersection.tunnel_xml, g, floor_z, params)
+    assert set(out["vehicles"]) == {"lhd", "wide"} and out["pass"]
+    fits, none = out["vehicles"]["lhd"], out["vehicles"]["wide"]
+    assert fits["placements"] == intersection.manifest["quality"]["clearance"]["placements"] > 10
+    assert fits["fits_m"] > 30 and fits["touching"] == 0
+    assert none["placements"] == 0 and none["fits_m"] == 0 and none["too_narrow_m"] > 30
+    # no machine class given: nothing is checked, and it says so
+    assert (
+        "not checked"
+        in quality.clearance(intersection.tunnel_xml, g, floor_z, ImportParams().quality)["note"]
+    )

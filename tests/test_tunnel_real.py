@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from lhd_mujoco import paths
+from lhd_mujoco.machine.envelope import import_params
 from lhd_mujoco.tunnel.pipeline import import_tunnel
 from lhd_mujoco.tunnel.topology import RouteGraph
 
@@ -20,7 +21,10 @@ pytestmark = pytest.mark.skipif(
 @pytest.fixture(scope="module")
 def jinchuan():
     return import_tunnel(
-        paths.JINCHUAN_SCAN, paths.MESHES_DIR / "jinchuan_drift_0421", progress=False
+        paths.JINCHUAN_SCAN,
+        paths.MESHES_DIR / "jinchuan_drift_0421",
+        import_params(),
+        progress=False,
     )
 
 

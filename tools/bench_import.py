@@ -25,6 +25,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lhd_mujoco import paths
+from lhd_mujoco.machine.envelope import import_params
 from lhd_mujoco.tunnel import decompose, synth
 from lhd_mujoco.tunnel.pipeline import import_tunnel
 
@@ -50,10 +51,10 @@ def bench(name: str, work: Path) -> dict[str, object] | None:
     decompose.CACHE_DIR = work / f"cache-{name}"
     out = work / name
     t0 = time.perf_counter()
-    result = import_tunnel(scan, out, progress=False, force=True)
+    result = import_tunnel(scan, out, import_params(), progress=False, force=True)
     total = time.perf_counter() - t0
     t0 = time.perf_counter()
-    again = import_tunnel(scan, out, progress=False)
+    again = import_tunnel(scan, out, import_params(), progress=False)
     cached = time.perf_counter() - t0
     assert again.cached
     m = result.manifest

@@ -19,8 +19,9 @@ def _sim(args: argparse.Namespace) -> int:
     import mujoco
 
     from lhd_mujoco.machine.scene import Pose, build_scene
-    from lhd_mujoco.studies.route_drive import drive_route, save_path_png, wall_footprints
+    from lhd_mujoco.studies.route_drive import drive_route
     from lhd_mujoco.tunnel import procedural
+    from lhd_mujoco.viz.plots import save_path_png, wall_footprints
 
     tunnel = procedural.t_junction() if args.tunnel == "t_junction" else procedural.straight_drift()
     route = procedural.route_xy(tunnel)

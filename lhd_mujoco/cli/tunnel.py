@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from lhd_mujoco import paths
+from lhd_mujoco.machine.envelope import import_params
 from lhd_mujoco.tunnel.errors import TunnelImportError
 from lhd_mujoco.tunnel.params import UNIT_SCALES, load_params, parse_assignment
 
@@ -132,7 +133,7 @@ def cmd_import(args: argparse.Namespace) -> int:
     from lhd_mujoco.tunnel.pipeline import import_tunnel
 
     try:
-        params = load_params(args.preset, _overrides(args))
+        params = import_params(load_params(args.preset, _overrides(args)))
         result = import_tunnel(
             args.scan,
             args.out,
@@ -176,10 +177,15 @@ def summary(manifest: dict[str, Any], out_dir: Path, cached: bool = False) -> st
         f"  {mark(fid.get('pass'))}",
         f"  leaks: {leaks.get('leaking')} of {leaks.get('rays')} rays, "
         f"{leaks.get('ends_closed')}/{leaks.get('ends')} ends closed  {mark(leaks.get('pass'))}",
-        f"  clearance ({clear.get('vehicle')}): {clear.get('placements')} placements, "
-        f"{clear.get('touching')} touching, min {clear.get('min_clearance')} m  "
-        f"{mark(clear.get('pass'))}",
     ]
+    for name, v in clear.get("vehicles", {}).items():
+        lines.append(
+            f"  clearance ({name}, {v['vehicle']['width']} m wide): fits along {v['fits_m']} m, "
+            f"too narrow along {v['too_narrow_m']} m; {v['placements']} placements, "
+            f"{v['touching']} touching, min {v['min_clearance']} m  {mark(v['touching'] == 0)}"
+        )
+    if not clear.get("vehicles"):
+        lines.append(f"  clearance: {clear.get('note', 'not checked')}")
     return "\n".join(lines)
 
 

@@ -19,8 +19,11 @@ import numpy as np
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg, PointRef, ScenarioCfg, from_dict, load_toml
 from lhd_mujoco.control.pursuit import PolylinePath
+from lhd_mujoco.machine.envelope import import_params
 from lhd_mujoco.machine.scene import Pose, TunnelSource
 from lhd_mujoco.tunnel import procedural
+from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
+from lhd_mujoco.tunnel.topology import RouteGraph
 
 
 def scenario_config(name_or_path: str) -> ScenarioCfg:
@@ -175,8 +178,6 @@ def _resolve_graph_point(graph, ref: PointRef, what: str) -> np.ndarray:
 
 
 def _resolve_imported(cfg: ScenarioCfg, folder: Path) -> Scenario:
-    from lhd_mujoco.tunnel.topology import RouteGraph
-
     graph = RouteGraph.load(folder / "route.json")
     start = _resolve_graph_point(graph, cfg.start, "start")
     goal = _resolve_graph_point(graph, cfg.goal, "goal")
@@ -210,9 +211,7 @@ def resolve_scenario(cfg: ScenarioCfg) -> Scenario:
     if kind == "procedural" and name:
         return _resolve_procedural(cfg, name)
     if kind == "synthetic" and name:
-        from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
-
-        return _resolve_imported(cfg, Path(ensure_synthetic_tunnel(name).out_dir))
+        return _resolve_imported(cfg, Path(ensure_synthetic_tunnel(name, import_params()).out_dir))
     folder = Path(cfg.tunnel)
     if not folder.is_absolute():
         folder = paths.REPO_DIR / folder

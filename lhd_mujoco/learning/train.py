@@ -32,6 +32,7 @@ from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.learning.dqn import DQNAgent, QNetwork
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.rerun_stream import Recorder, recording
+from lhd_mujoco.viz.plots import save_curve
 
 CSV_FIELDS = [
     "episode",
@@ -249,42 +250,6 @@ def load_policy(path: Path) -> tuple[QNetwork, dict[str, Any]]:
     q = QNetwork(meta["n_inputs"], meta["n_actions"], meta["hidden"])
     q.load_state_dict(meta["state_dict"])
     return q.eval(), meta
-
-
-def save_curve(rows: list[dict[str, Any]], path: Path, title: str) -> None:
-    """Training curve: return per episode with a moving average, and who drove."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ep = np.array([int(r["episode"]) for r in rows])
-    ret = np.array([float(r["return"]) for r in rows])
-    success = np.array([float(r["success"]) for r in rows])
-    agent = np.array([float(r["agent_steps"]) for r in rows])
-    follower = np.array([float(r["follower_steps"]) for r in rows])
-    w = max(1, min(20, len(ret) // 5 or 1))
-    smooth = np.convolve(ret, np.ones(w) / w, mode="valid")
-    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
-    axes[0].plot(ep, ret, color="0.7", lw=0.8, label="episode return")
-    axes[0].plot(ep[w - 1 :], smooth, color="tab:blue", lw=2, label=f"mean of {w}")
-    axes[0].set_ylabel("return")
-    axes[0].legend(loc="lower right")
-    axes[0].set_title(title)
-    axes[1].plot(ep[w - 1 :], np.convolve(success, np.ones(w) / w, mode="valid"), color="tab:green")
-    axes[1].set_ylabel(f"success rate ({w} ep.)")
-    axes[1].set_ylim(-0.05, 1.05)
-    axes[2].stackplot(
-        ep, follower, agent, labels=["traditional control", "DQN"], colors=["tab:blue", "gold"]
-    )
-    axes[2].set_ylabel("steps per episode")
-    axes[2].set_xlabel("episode")
-    axes[2].legend(loc="upper right")
-    fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
 
 
 def train(

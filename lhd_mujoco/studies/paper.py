@@ -27,6 +27,10 @@ from typing import Any
 
 import numpy as np
 
+from lhd_mujoco import __version__
+from lhd_mujoco.learning.experiment import load_experiment
+from lhd_mujoco.learning.train import Run, train
+
 PAPER = {
     "table4": {  # group: mean, std, min, median, max of episodes 100-140 (the paper's Table 4)
         5: (-1.58001, 2.07777, -5.11647, -1.54344, 1.82062),
@@ -131,9 +135,6 @@ def plan_runs(plan: Plan) -> list[RunSpec]:
 def execute(spec: RunSpec, runs_dir: str) -> dict[str, Any]:
     """Train one run (in a worker process); returns where it is and how long it took."""
     import torch
-
-    from lhd_mujoco.learning.experiment import load_experiment
-    from lhd_mujoco.learning.train import Run, train
 
     torch.set_num_threads(1)
     cfg = load_experiment(
@@ -241,8 +242,6 @@ def first_episode(flags: np.ndarray) -> int | None:
 
 
 def load_rows(root: str) -> dict[str, np.ndarray]:
-    from lhd_mujoco.learning.train import Run
-
     rows = Run(Path(root)).rows()
     cols = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]} if rows else {}
     return cols
@@ -269,8 +268,6 @@ def versions() -> dict[str, str]:
         out["open3d"] = open3d.__version__
     except ImportError:  # pragma: no cover
         pass
-    from lhd_mujoco import __version__
-
     out["lhd_mujoco"] = __version__
     out["machine"] = f"{platform.machine()}, {os.cpu_count()} cores"
     return out

@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -138,72 +137,3 @@ def drive_route(
         path_xy=np.array(front),
         rear_xy=np.array(rear),
     )
-
-
-def save_path_png(
-    report: DriveReport, route_xy: np.ndarray, walls: list[np.ndarray], out: Path
-) -> None:
-    """Top view of the tunnel walls, the planned route and the driven axle paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 8))
-    for poly in walls:
-        ax.fill(poly[:, 0], poly[:, 1], color="0.55", lw=0)
-    ax.plot(route_xy[:, 0], route_xy[:, 1], "k--", lw=1, label="route")
-    ax.plot(
-        report.path_xy[:, 0], report.path_xy[:, 1], color="tab:orange", lw=2, label="front axle"
-    )
-    ax.plot(report.rear_xy[:, 0], report.rear_xy[:, 1], color="tab:blue", lw=1.5, label="rear axle")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(
-        f"LHD drive: {report.progress:.0f} m in {report.sim_time:.0f} s, "
-        f"{report.crash_steps} crash steps"
-    )
-    ax.legend(loc="best")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(out)
-
-
-def wall_footprints(model: mujoco.MjModel, data: mujoco.MjData) -> list[np.ndarray]:
-    """xy outlines of the tunnel's wall boxes and hulls that reach below 2 m (the walls, not
-    the roof), for top views."""
-    from scipy.spatial import ConvexHull
-
-    from lhd_mujoco import names as C
-    from lhd_mujoco.machine.scene import tunnel_geom_name
-
-    out = []
-    for g in range(model.ngeom):
-        if not tunnel_geom_name(model, g).startswith(C.TUNNEL_WALL_PREFIX):
-            continue
-        rot, pos = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
-        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
-            hx, hy, hz = model.geom_size[g]
-            corners = np.array(
-                [[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
-            )
-        elif model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
-            mid = model.geom_dataid[g]
-            a, n = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
-            corners = model.mesh_vert[a : a + n]
-        else:
-            continue
-        world = corners @ rot.T + pos
-        if world[:, 2].min() > 2.0:
-            continue
-        pts = world[:, :2]
-        if len(pts) >= 3:
-            try:
-                hull = ConvexHull(pts)
-            except Exception:  # degenerate (flat) footprints
-                continue
-            out.append(pts[hull.vertices])
-    return out

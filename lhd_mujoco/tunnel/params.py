@@ -205,6 +205,30 @@ class TopologyParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class VehicleEnvelope:
+    """What the clearance check needs of a machine class [m, deg]: the outline of its two
+    frames about the articulation hinge and where its axles are. Given by the caller (the
+    machine package derives it from the machine's MJCF)."""
+
+    name: str
+    rear: float
+    """Hinge to the rear end."""
+    front: float
+    """Hinge to the front end (the bucket lip in the carry pose)."""
+    width: float
+    height: float
+    """Floor to the highest point."""
+    axle_front: float
+    """Hinge to the front axle (L_f)."""
+    axle_rear: float
+    """Hinge to the rear axle (L_r)."""
+    max_articulation: float
+    """Articulation limit either side [deg]."""
+    ground_clearance: float = 0.15
+    """Floor to the underside of the outline."""
+
+
+@dataclasses.dataclass(frozen=True)
 class QualityParams:
     """The figures checked after the import (and by the tests)."""
 
@@ -227,9 +251,9 @@ class QualityParams:
     """A drift fits the machine when it is at least machine width + 2 * margin wide [m]."""
     clearance_spacing: float = 1.0
     """Spacing [m] of the machine placements along each drift."""
-    vehicle: str = "lhd"
-    """``lhd``: the project's LHD model (lhd_mujoco.machine.scene); ``box``: oriented boxes of
-    the machine's outline (used automatically when the LHD model cannot be built)."""
+    vehicles: tuple[VehicleEnvelope, ...] = ()
+    """The machine classes whose clearance is checked (given by the caller: ``lhd tunnel
+    import`` passes every machine preset); none: clearance is not checked."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -287,10 +311,6 @@ class ImportParams:
         if self.decompose.method not in ("shell", "coacd"):
             raise TunnelImportError(
                 "parameters", f"unknown decompose.method {self.decompose.method!r}"
-            )
-        if self.quality.vehicle not in ("lhd", "box"):
-            raise TunnelImportError(
-                "parameters", f"unknown quality.vehicle {self.quality.vehicle!r}"
             )
         positive = {
             "clean.voxel": self.clean.voxel,

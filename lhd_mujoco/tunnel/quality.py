@@ -8,9 +8,11 @@
   than ``leak_tolerance`` deep into scanned rock without meeting collision geometry (a ray
   grazing a corner or crossing a thin thing is judged at the next wall). The open ends of
   the scan must be capped: a ray out of each dead end along the drift must hit.
-* **Clearance.** The machine placed along the centre line of every drift wide enough for it
-  (axles on the line, articulated to follow curves, pitched with the floor) must touch no wall;
-  the smallest wall clearance is reported.
+* **Clearance.** Each machine class passed in (a :class:`VehicleEnvelope`: the tunnel package
+  knows no machine of its own) placed along the centre line of every drift wide enough for it
+  (axles on the line, articulated to follow curves, pitched with the floor) as the two boxes of
+  its frames' outline must touch no wall; per class, where it fits and where it does not, and
+  the smallest wall clearance.
 
 Contact bits and names are those of :mod:`lhd_mujoco.names`.
 """
@@ -26,14 +28,8 @@ import mujoco
 import numpy as np
 
 from lhd_mujoco import names as C
-from lhd_mujoco.tunnel.params import QualityParams
+from lhd_mujoco.tunnel.params import QualityParams, VehicleEnvelope
 from lhd_mujoco.tunnel.topology import Route, RouteGraph
-
-#: Outline of the machine for the ``box`` clearance model [m]: rear frame from the hinge back,
-#: front frame from the hinge forward (bucket lip), width, height; hinge to axles.
-BOX_REAR, BOX_FRONT, BOX_WIDTH, BOX_HEIGHT = 5.6, 5.4, 2.6, 2.45
-AXLE_FRONT, AXLE_REAR, WHEEL_RADIUS = 1.8, 2.0, 0.875
-MAX_ARTICULATION = math.radians(38.0)
 
 
 def _geom_ids(model: mujoco.MjModel, prefix: str) -> np.ndarray:
@@ -291,12 +287,12 @@ class Placement:
         return float((self.yaw_front - self.yaw_rear + math.pi) % (2 * math.pi) - math.pi)
 
 
-def place(route: Route, s: float, floor_z: Any) -> Placement:
+def place(route: Route, s: float, floor_z: Any, vehicle: VehicleEnvelope) -> Placement:
     """Hinge at ``s`` [m] on the route, both axles on the centre line (how an articulated
     machine tracks a path), pitched with the floor. ``floor_z(xy) -> z``."""
     hinge = route.point_at(s)[0]
-    rear = route.point_at(s - AXLE_REAR)[0]
-    front = route.point_at(s + AXLE_FRONT)[0]
+    rear = route.point_at(s - vehicle.axle_rear)[0]
+    front = route.point_at(s + vehicle.axle_front)[0]
     zh, zr = (float(v) for v in floor_z(np.array([hinge[:2], rear[:2]])))
     hinge = np.array([hinge[0], hinge[1], zh])
     yaw_r = math.atan2(hinge[1] - rear[1], hinge[0] - rear[0])
@@ -314,87 +310,54 @@ def _quat(yaw: float, pitch: float) -> np.ndarray:
     return out
 
 
-class _Vehicle:
-    """The machine in a scene with the tunnel, moved kinematically between placements."""
+class _Outline:
+    """The machine's outline (one box per frame, on mocap bodies) in a scene with the tunnel,
+    moved kinematically between placements."""
 
-    def __init__(self, tunnel_xml: str | Path, kind: str, margin: float) -> None:
-        self.kind = kind
-        if kind == "lhd":
-            from lhd_mujoco.machine.scene import ContactClassifier, Pose, build_scene
-
-            self.model = build_scene(str(tunnel_xml), Pose(0.0, 0.0, 0.0))
-            self.classifier = ContactClassifier(self.model)
-            self.root = self.model.joint(C.ROOT_JOINT).qposadr[0]
-            self.artic = self.model.joint(C.ARTICULATION_JOINT).qposadr[0]
-            self.lhd_geoms = np.flatnonzero(self.classifier.is_lhd)
-        else:
-            self.model = _box_scene(tunnel_xml)
-            body = self.model.body("clearance_rear").id
-            self.mocap_rear = self.model.body_mocapid[body]
-            self.mocap_front = self.model.body_mocapid[self.model.body("clearance_front").id]
-            self.lhd_geoms = np.array(
-                [self.model.geom("clearance_rear").id, self.model.geom("clearance_front").id]
-            )
-        self.model.geom_margin[self.lhd_geoms] = margin
-        ng = self.model.ngeom
-        self.is_wall = np.zeros(ng, bool)
-        self.is_wall[_geom_ids(self.model, C.TUNNEL_WALL_PREFIX)] = True
-        self.is_floor = np.zeros(ng, bool)
-        self.is_floor[_geom_ids(self.model, C.TUNNEL_FLOOR_PREFIX)] = True
-        self.is_lhd = np.zeros(ng, bool)
-        self.is_lhd[self.lhd_geoms] = True
-        self.is_tyre = np.zeros(ng, bool)
-        for name in C.TYRE_GEOMS if kind == "lhd" else ():
-            self.is_tyre[self.model.geom(name).id] = True
-        self.data = mujoco.MjData(self.model)
+    def __init__(self, tunnel_xml: str | Path, vehicle: VehicleEnvelope, margin: float) -> None:
+        spec = mujoco.MjSpec()
+        frame = spec.worldbody.add_frame()
+        spec.attach(mujoco.MjSpec.from_file(str(tunnel_xml)), frame=frame, prefix="tunnel/")
+        lo = vehicle.ground_clearance
+        for name, x0, x1 in (
+            ("outline_rear", -vehicle.rear, 0.0),
+            ("outline_front", 0.0, vehicle.front),
+        ):
+            body = spec.worldbody.add_body(name=name, mocap=True)
+            g = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX)
+            g.size = [(x1 - x0) / 2, vehicle.width / 2, (vehicle.height - lo) / 2]
+            g.pos = [(x0 + x1) / 2, 0.0, lo + (vehicle.height - lo) / 2]
+            g.contype, g.conaffinity = C.LHD_CONTYPE, C.LHD_CONAFFINITY
+            g.margin = margin
+        self.model = spec.compile()
+        m = self.model
+        self.mocap = [m.body_mocapid[m.body(n).id] for n in ("outline_rear", "outline_front")]
+        self.outline = np.array([m.geom("outline_rear").id, m.geom("outline_front").id])
+        self.is_outline = np.zeros(m.ngeom, bool)
+        self.is_outline[self.outline] = True
+        self.margin = margin
+        self.data = mujoco.MjData(m)
 
     def clearance(self, pl: Placement) -> tuple[float, str]:
-        """Smallest distance [m] from the machine to a wall (negative: touching), capped at the
-        margin, and the wall geom nearest."""
+        """Smallest distance [m] from the outline to the tunnel (negative: touching), capped at
+        the margin, and the geoms nearest."""
         m, d = self.model, self.data
-        if self.kind == "lhd":
-            d.qpos[:] = m.qpos0
-            d.qpos[self.root : self.root + 3] = pl.hinge + np.array([0.0, 0.0, WHEEL_RADIUS])
-            d.qpos[self.root + 3 : self.root + 7] = _quat(pl.yaw_rear, pl.pitch)
-            d.qpos[self.artic] = pl.articulation
-        else:
-            lift = np.array([0.0, 0.0, 0.0])
-            d.mocap_pos[self.mocap_rear] = pl.hinge + lift
-            d.mocap_quat[self.mocap_rear] = _quat(pl.yaw_rear, pl.pitch)
-            d.mocap_pos[self.mocap_front] = pl.hinge + lift
-            d.mocap_quat[self.mocap_front] = _quat(pl.yaw_front, pl.pitch)
+        for mocap, yaw in zip(self.mocap, (pl.yaw_rear, pl.yaw_front), strict=True):
+            d.mocap_pos[mocap] = pl.hinge
+            d.mocap_quat[mocap] = _quat(yaw, pl.pitch)
         mujoco.mj_fwdPosition(m, d)
-        best, name = float(m.geom_margin[self.lhd_geoms].max()), ""
+        best, name = self.margin, ""
         for i in range(d.ncon):
             g1, g2 = (int(g) for g in d.contact.geom[i])
-            if self.is_lhd[g2]:
+            if self.is_outline[g2]:
                 g1, g2 = g2, g1
-            if not self.is_lhd[g1]:
-                continue
-            # any wall, or the floor under anything but a tyre, is an obstacle
-            hit = self.is_wall[g2] or (self.is_floor[g2] and not self.is_tyre[g1])
-            if hit and d.contact.dist[i] < best:
+            if self.is_outline[g1] and d.contact.dist[i] < best:
                 best = float(d.contact.dist[i])
                 name = f"{m.geom(g1).name} / {m.geom(g2).name}"
         return best, name
 
 
-def _box_scene(tunnel_xml: str | Path) -> mujoco.MjModel:
-    spec = mujoco.MjSpec()
-    frame = spec.worldbody.add_frame()
-    spec.attach(mujoco.MjSpec.from_file(str(tunnel_xml)), frame=frame, prefix="tunnel/")
-    for name, x0, x1 in (("clearance_rear", -BOX_REAR, 0.0), ("clearance_front", 0.0, BOX_FRONT)):
-        body = spec.worldbody.add_body(name=name, mocap=True)
-        g = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX)
-        g.size = [(x1 - x0) / 2, BOX_WIDTH / 2, (BOX_HEIGHT - 0.15) / 2]
-        g.pos = [(x0 + x1) / 2, 0.0, 0.15 + (BOX_HEIGHT - 0.15) / 2]
-        g.contype, g.conaffinity = C.LHD_CONTYPE, C.LHD_CONAFFINITY
-    return spec.compile()
-
-
-#: Points along the machine (hinge at 0) where the room beside the centre line is checked [m].
-_BODY = np.linspace(-BOX_REAR, BOX_FRONT, 23)
-#: Heights above the floor [m] at which that room is measured (the machine's whole height).
+#: Heights above the floor [m] at which the room beside the centre line is measured.
 _ROOM_HEIGHTS = (0.3, 0.8, 1.5, 2.2)
 
 
@@ -416,25 +379,50 @@ def _side_room(caster: RayCaster, route: Route) -> np.ndarray:
 def clearance(
     tunnel_xml: str | Path, graph: RouteGraph, floor_z: Any, params: QualityParams
 ) -> dict[str, Any]:
-    """The clearance figure: the machine along every drift it fits. A placement is checked
-    where the scanned surface leaves the machine's half width plus the margin on both sides
-    of the centre line along its whole length and height; there the collision geometry must
-    leave it free too."""
-    kind, note = params.vehicle, None
-    try:
-        vehicle = _Vehicle(tunnel_xml, kind, params.clearance_margin)
-    except Exception as e:  # the LHD model is another module's: fall back, say why
-        if kind != "lhd":
-            raise
-        kind, note = "box", f"LHD model unavailable ({type(e).__name__}: {e}); used the box outline"
-        vehicle = _Vehicle(tunnel_xml, kind, params.clearance_margin)
-    need = BOX_WIDTH + 2 * params.clearance_margin
+    """The clearance figure of every machine class in ``params.vehicles``: where it fits and
+    where it does not, and whether the collision geometry leaves it free where it fits. A
+    placement is checked where the scanned surface leaves the machine's half width plus the
+    margin on both sides of the centre line along its whole length and height."""
+    if not params.vehicles:
+        return {"pass": True, "vehicles": {}, "note": "no machine class given: not checked"}
     caster = RayCaster(tunnel_xml)
+    routes = [Route(e.polyline, e.widths, [e.a, e.b], [0.0, 0.0]) for e in graph.edges.values()]
+    sides = [_side_room(caster, r) for r in routes]
+    per: dict[str, Any] = {}
+    for vehicle in params.vehicles:
+        per[vehicle.name] = _clearance_of(
+            tunnel_xml, graph, routes, sides, floor_z, params, vehicle
+        )
+    first = per[params.vehicles[0].name]
+    return {
+        # the first class's figures at the top level (what a summary shows)
+        **{k: first[k] for k in ("placements", "touching", "min_clearance", "examples")},
+        "vehicles": per,
+        "pass": bool(
+            all(v["touching"] == 0 for v in per.values())
+            and any(v["placements"] > 0 for v in per.values())
+        ),
+    }
+
+
+def _clearance_of(
+    tunnel_xml: str | Path,
+    graph: RouteGraph,
+    routes: list[Route],
+    sides: list[np.ndarray],
+    floor_z: Any,
+    params: QualityParams,
+    vehicle: VehicleEnvelope,
+) -> dict[str, Any]:
+    outline = _Outline(tunnel_xml, vehicle, params.clearance_margin)
+    body = np.linspace(-vehicle.rear, vehicle.front, 23)
+    room = vehicle.width / 2 + params.clearance_margin
+    max_artic = math.radians(vehicle.max_articulation)
     rows, placements, touching, worst = [], 0, 0, params.clearance_margin
+    fits_m = misses_m = 0.0
     examples: list[dict[str, Any]] = []
-    for e in graph.edges.values():
-        route = Route(e.polyline, e.widths, [e.a, e.b], [0.0, 0.0])
-        lo, hi = BOX_REAR, route.length - BOX_FRONT
+    for e, route, side in zip(graph.edges.values(), routes, sides, strict=True):
+        lo, hi = vehicle.rear, route.length - vehicle.front
         row: dict[str, Any] = {
             "edge": e.id,
             "length": round(route.length, 2),
@@ -446,18 +434,23 @@ def clearance(
             rows.append(row)
             continue
         s_all = np.arange(lo, hi + 1e-9, params.clearance_spacing)
-        side = _side_room(caster, route)
-        room = BOX_WIDTH / 2 + params.clearance_margin
-        fits = [s for s in s_all if np.interp(s + _BODY, route.s, side).min() >= room]
+        fits = [s for s in s_all if np.interp(s + body, route.s, side).min() >= room]
         row["placements"] = len(fits)
         row["skipped_narrow"] = len(s_all) - len(fits)
+        narrow = [s for s in s_all if s not in fits]
+        if narrow:
+            row["narrow_at"] = [
+                np.round(route.point_at(float(s))[0][:2], 1).tolist() for s in narrow[:3]
+            ]
+        fits_m += len(fits) * params.clearance_spacing
+        misses_m += len(narrow) * params.clearance_spacing
         n_touch, e_min = 0, params.clearance_margin
         for s in fits:
-            pl = place(route, float(s), floor_z)
-            if abs(pl.articulation) > MAX_ARTICULATION:
+            pl = place(route, float(s), floor_z, vehicle)
+            if abs(pl.articulation) > max_artic:
                 row["skipped_sharp"] = row.get("skipped_sharp", 0) + 1
                 continue
-            c, wall = vehicle.clearance(pl)
+            c, wall = outline.clearance(pl)
             placements += 1
             e_min = min(e_min, c)
             if c < 0:
@@ -478,17 +471,15 @@ def clearance(
         touching += n_touch
         worst = min(worst, e_min)
         rows.append(row)
-    out: dict[str, Any] = {
-        "vehicle": kind,
-        "width_needed": round(need, 3),
+    return {
+        "vehicle": dataclasses.asdict(vehicle),
+        "width_needed": round(vehicle.width + 2 * params.clearance_margin, 3),
+        "fits_m": round(fits_m, 1),
+        "too_narrow_m": round(misses_m, 1),
         "placements": placements,
         "touching": touching,
         "min_clearance": round(worst, 3),
         "clearance_cap": params.clearance_margin,
         "drifts": rows,
         "examples": examples,
-        "pass": bool(placements > 0 and touching == 0),
     }
-    if note:
-        out["note"] = note
-    return out
