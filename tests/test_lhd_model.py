@@ -154,3 +154,64 @@ def test_pose_places_the_machine() -> None:
     assert hinge == pytest.approx([3.0, -2.0, 1.5 + LhdCfg().wheel_radius])
     front = d.site(C.FRONT_AXLE_SITE).xpos
     assert front[:2] == pytest.approx([3.0, -2.0 + 1.8])
+
+
+def _arrays(m: mujoco.MjModel) -> dict[str, np.ndarray]:
+    keys = (
+        "geom_size geom_pos geom_quat body_pos body_mass body_inertia jnt_range "
+        "actuator_ctrlrange actuator_actrange cam_fovy cam_resolution cam_pos site_pos "
+        "sensor_cutoff sensor_dim"
+    ).split()
+    return {k: np.array(getattr(m, k)) for k in keys}
+
+
+def test_the_xml_is_the_machine_as_simulated() -> None:
+    """What a user opens in MuJoCo's viewer (assets/lhd/lhd.xml, radar included) is exactly the
+    machine the default config simulates: same geometry, masses, limits, radar fans."""
+    from lhd_mujoco.config import RadarCfg
+    from lhd_mujoco.machine.radar import configure_radar
+
+    as_written = mujoco.MjModel.from_xml_path(str(paths.LHD_XML))
+    spec = lhd_spec(LhdCfg())
+    configure_radar(spec, RadarCfg(), sensors=True)
+    simulated = spec.compile()
+    assert as_written.nsensor == simulated.nsensor == 3
+    assert as_written.nsensordata == simulated.nsensordata == 27  # 9 rays a radar
+    a, b = _arrays(as_written), _arrays(simulated)
+    for key in a:
+        np.testing.assert_allclose(a[key], b[key], atol=1e-4, err_msg=key)
+    # ...and a changed config does change it (the comparison can fail)
+    other = lhd_spec(LhdCfg(max_speed=3.0, track=2.2)).compile()
+    assert not np.allclose(_arrays(other)["actuator_actrange"], a["actuator_actrange"])
+
+
+def test_exported_scene_loads_on_its_own_with_the_chase_camera_in_the_tunnel(tmp_path) -> None:
+    """``lhd scene export`` writes machine, tunnel and radar as one MJCF that loads from any
+    folder; its chase camera (where the viewers open) is inside the tunnel: straight below it
+    is the tunnel floor, straight above it the rock."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "scene.xml"
+    subprocess.run(
+        [sys.executable, "-m", "lhd_mujoco.cli.main", "scene", "export", "--scenario",
+         "intersection", "-o", str(out)],
+        check=True, cwd=tmp_path, capture_output=True, env={**os.environ},
+    )  # fmt: skip
+    m = mujoco.MjModel.from_xml_path(str(out))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert m.nsensor == 3 and m.ngeom > 1000  # the radar and the tunnel's hulls
+    cam = d.cam_xpos[m.camera(C.CHASE_CAMERA).id].copy()
+    geomid = np.zeros(1, np.int32)
+    scanned = np.zeros(6, np.uint8)
+    scanned[C.RADAR_GEOM_GROUP] = 1  # the scanned surface (the hulls are invisible to rays)
+    down = mujoco.mj_ray(m, d, cam, np.array([0, 0, -1.0]), scanned, 1, -1, geomid)
+    assert m.geom(int(geomid[0])).name.startswith("tunnel/" + C.TUNNEL_RADAR_PREFIX)
+    up = mujoco.mj_ray(m, d, cam, np.array([0, 0, 1.0]), scanned, 1, -1, geomid)
+    assert m.geom(int(geomid[0])).name.startswith("tunnel/" + C.TUNNEL_RADAR_PREFIX)
+    # the surface below is the floor the machine stands on (not the roof seen from above it)
+    floor_z = d.xpos[m.body(C.REAR_FRAME).id][2] - LhdCfg().wheel_radius
+    assert cam[2] - down == pytest.approx(floor_z, abs=0.3)
+    assert 0.5 < up < 3.0  # and the roof is close above

@@ -15,7 +15,9 @@
     lift, tilt    lift and tilt cylinders (spatial tendons between their pivots).
                   ctrl = extension rate [m/s], act = commanded cylinder length [m].
   The Table 1 limits (speed, acceleration, articulation rate and angle) are the control and
-  activation ranges below; lhd_mujoco.model.lhd rewrites them from LhdCfg when it is changed.
+  activation ranges below. This file is the machine as simulated with the default LhdCfg and
+  RadarCfg (a test compiles both and compares); lhd_mujoco.machine.lhd rewrites them only for a
+  changed config, and `lhd scene export` writes any composed scene as one MJCF.
 
   Contact bits: vehicle geoms contype=2 conaffinity=1, tunnel geoms contype=1 conaffinity=2, so
   only vehicle-tunnel contacts are generated and the machine never collides with itself.
@@ -52,7 +54,8 @@
         <joint type="hinge" axis="0 1 0" damping="2000"/>
       </default>
       <default class="radar">
-        <camera resolution="9 1" fovy="20"/>
+        <!-- 9 rays a fan; fovy makes the outermost pixel centre the fan's half angle -->
+        <camera resolution="9 1" fovy="5.2099"/>
       </default>
       <site group="4" size="0.05" rgba="0.2 0.8 1 1"/>
     </default>
@@ -93,14 +96,14 @@
         <joint name="rear_left_wheel" class="wheel"/>
         <geom name="rear_left_tyre" class="tyre"/>
         <geom name="rear_left_tyre_vis" class="visual_dark" type="cylinder" size="0.875 0.335" zaxis="0 1 0"/>
-        <geom name="rear_left_rim_vis" class="visual" type="cylinder" size="0.5 0.34" zaxis="0 1 0"/>
+        <geom name="rear_left_rim_vis" class="visual" type="cylinder" size="0.49875 0.34" zaxis="0 1 0"/>
       </body>
       <body name="rear_right_wheel" pos="-2.0 -0.975 0">
         <inertial pos="0 0 0" mass="1100" diaginertia="252 421 252"/>
         <joint name="rear_right_wheel" class="wheel"/>
         <geom name="rear_right_tyre" class="tyre"/>
         <geom name="rear_right_tyre_vis" class="visual_dark" type="cylinder" size="0.875 0.335" zaxis="0 1 0"/>
-        <geom name="rear_right_rim_vis" class="visual" type="cylinder" size="0.5 0.34" zaxis="0 1 0"/>
+        <geom name="rear_right_rim_vis" class="visual" type="cylinder" size="0.49875 0.34" zaxis="0 1 0"/>
       </body>
 
       <body name="front_frame" pos="0 0 0">
@@ -118,8 +121,8 @@
         <site name="front_axle" pos="1.8 0 0"/>
         <site name="lift_base" pos="0.7 0 0.025"/>
         <site name="tilt_base" pos="0.646 0 1.198"/>
-        <!-- radar origins: a horizontal fan of rangefinder rays each (lhd_mujoco.model.sensors) -->
-        <camera name="radar_front" class="radar" pos="5.35 0 0.325" xyaxes="0 -1 0 0 0 1"/>
+        <!-- radar origins: a horizontal fan of rangefinder rays each (lhd_mujoco.machine.radar) -->
+        <camera name="radar_front" class="radar" pos="5.35 0 0.325" xyaxes="0 -1 0 0 0 1" fovy="20.2435"/>
         <camera name="radar_left" class="radar" pos="3.0 0 1.725" xyaxes="1 0 0 0 0 1"/>
         <camera name="radar_right" class="radar" pos="3.0 0 1.725" xyaxes="-1 0 0 0 0 1"/>
 
@@ -128,14 +131,14 @@
           <joint name="front_left_wheel" class="wheel"/>
           <geom name="front_left_tyre" class="tyre"/>
           <geom name="front_left_tyre_vis" class="visual_dark" type="cylinder" size="0.875 0.335" zaxis="0 1 0"/>
-          <geom name="front_left_rim_vis" class="visual" type="cylinder" size="0.5 0.34" zaxis="0 1 0"/>
+          <geom name="front_left_rim_vis" class="visual" type="cylinder" size="0.49875 0.34" zaxis="0 1 0"/>
         </body>
         <body name="front_right_wheel" pos="1.8 -0.975 0">
           <inertial pos="0 0 0" mass="1100" diaginertia="252 421 252"/>
           <joint name="front_right_wheel" class="wheel"/>
           <geom name="front_right_tyre" class="tyre"/>
           <geom name="front_right_tyre_vis" class="visual_dark" type="cylinder" size="0.875 0.335" zaxis="0 1 0"/>
-          <geom name="front_right_rim_vis" class="visual" type="cylinder" size="0.5 0.34" zaxis="0 1 0"/>
+          <geom name="front_right_rim_vis" class="visual" type="cylinder" size="0.49875 0.34" zaxis="0 1 0"/>
         </body>
 
         <!-- Z-bar linkage: boom -> bucket, boom -> bell crank -> tilt link, closed on the bucket -->
@@ -219,4 +222,14 @@
     <intvelocity name="tilt" tendon="tilt_cylinder" kp="1.5e7" kv="1.5e6"
                  ctrlrange="-0.1 0.1" actrange="1.3 1.75" forcerange="-1.5e6 1.5e6"/>
   </actuator>
+
+  <!-- The radar (the paper's box traces, lhd_mujoco.machine.radar): one rangefinder ray per
+       camera pixel, cut off at the detection box's reach. The environment casts the same rays
+       at the control rate instead (identical readings, faster) and compiles these only with
+       SimCfg.radar_sensors. -->
+  <sensor>
+    <rangefinder name="radar_front" camera="radar_front" cutoff="8" data="dist"/>
+    <rangefinder name="radar_left" camera="radar_left" cutoff="4.2567" data="dist"/>
+    <rangefinder name="radar_right" camera="radar_right" cutoff="4.2567" data="dist"/>
+  </sensor>
 </mujoco>

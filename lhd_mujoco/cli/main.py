@@ -155,6 +155,31 @@ def _demo(args: argparse.Namespace) -> int:
     return run_demo(Path(args.out), experiment=args.experiment, episodes=args.episodes)
 
 
+def _scene_export(args: argparse.Namespace) -> int:
+    """``lhd scene export``: the composed scene (machine at the start, tunnel, radar) as MJCF."""
+    from lhd_mujoco.config import EnvCfg, SimCfg
+    from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
+    from lhd_mujoco.machine.scene import scene_spec, scene_xml
+    from lhd_mujoco.util.atomic import atomic_write_text
+
+    try:
+        cfg = EnvCfg(scenario=scenario_config(args.scenario))
+        scenario = resolve_scenario(cfg.scenario)
+        spec = scene_spec(
+            scenario.tunnel,
+            scenario.start_pose(cfg.lhd),
+            cfg.lhd,
+            cfg.radar,
+            SimCfg(radar_sensors=True),  # the radar's rays show in MuJoCo's viewer
+        )
+        xml = scene_xml(spec, scenario.tunnel)
+    except (ValueError, FileNotFoundError) as e:
+        return _fail("scene export", str(e))
+    out = atomic_write_text(args.output, xml)
+    print(f"lhd scene export: {out} (python -m mujoco.viewer --mjcf {out})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lhd", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -166,6 +191,15 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--experiment", default="tcb_dqn_intersection")
     demo.add_argument("--episodes", type=int, default=None, help="override the episode count")
     demo.set_defaults(func=_demo)
+
+    scene = sub.add_parser("scene", help="the composed scene of a scenario")
+    scene_sub = scene.add_subparsers(dest="scene_command", required=True, metavar="COMMAND")
+    export = scene_sub.add_parser(
+        "export", help="write the scene (machine, tunnel, radar) as one MJCF file"
+    )
+    export.add_argument("--scenario", required=True, help="a bundled name or a TOML file")
+    export.add_argument("-o", "--output", required=True, help="the MJCF file to write")
+    export.set_defaults(func=_scene_export)
 
     sim = sub.add_parser("sim", help="drive the LHD headless along a route and print measurements")
     sim.add_argument("--tunnel", choices=["t_junction", "straight"], default="t_junction")

@@ -82,7 +82,9 @@ def fan_geometry(name: str, cfg: RadarCfg) -> FanGeometry:
 
 
 def configure_radar(spec: mujoco.MjSpec, cfg: RadarCfg, sensors: bool) -> None:
-    """Set each radar camera's fan from ``cfg`` and, if ``sensors``, add its rangefinder."""
+    """Set each radar camera's fan and its rangefinder's cutoff from ``cfg`` (the XML holds the
+    defaults); without ``sensors`` the rangefinders are left out of the compiled model (the
+    environment casts the same rays at the control rate)."""
     counts = {
         C.RADAR_FRONT: cfg.front_rays,
         C.RADAR_LEFT: cfg.side_rays,
@@ -99,15 +101,11 @@ def configure_radar(spec: mujoco.MjSpec, cfg: RadarCfg, sensors: bool) -> None:
         cam = spec.camera(name)
         cam.resolution = [counts[name], 1]
         cam.fovy = fan_fovy(counts[name], halves[name])
+        sensor = spec.sensor(name)
         if sensors:
-            spec.add_sensor(
-                name=name,
-                type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
-                objtype=mujoco.mjtObj.mjOBJ_CAMERA,
-                objname=name,
-                cutoff=fan_geometry(name, cfg).cutoff,
-                intprm=[1 << int(mujoco.mjtRayDataField.mjRAYDATA_DIST), 0, 0],
-            )
+            sensor.cutoff = fan_geometry(name, cfg).cutoff
+        else:
+            spec.delete(sensor)
 
 
 @dataclasses.dataclass

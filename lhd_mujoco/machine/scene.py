@@ -95,6 +95,21 @@ def build_scene(
     return scene_spec(tunnel, pose, lhd, radar, sim).compile()
 
 
+def scene_xml(spec: mujoco.MjSpec, tunnel: TunnelSource) -> str:
+    """The composed scene as one MJCF document that loads on its own from any folder (the
+    tunnel's mesh and height-field files referred to by absolute path)."""
+    base = None
+    if isinstance(tunnel, str | Path):
+        base = Path(tunnel).resolve()
+        base = base if base.is_dir() else base.parent
+    if base is not None:
+        for asset in [*spec.meshes, *spec.hfields]:
+            if asset.file and not Path(asset.file).is_absolute():
+                asset.file = str(base / asset.file)
+    spec.compile()  # the document is what compiles
+    return spec.to_xml()
+
+
 def _add_world_dressing(spec: mujoco.MjSpec) -> None:
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.6, 0.6, 0.6]
