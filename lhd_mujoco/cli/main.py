@@ -43,7 +43,7 @@ def _train(args: argparse.Namespace) -> int:
 
     try:
         if args.resume:
-            from lhd_mujoco.learning.train import Run
+            from lhd_mujoco.recording.runs import Run
 
             root = Path(args.resume)
             cfg = Run(root).experiment()

@@ -4,15 +4,14 @@ A run writes ``runs/<name>/``: ``config.json`` (the resolved experiment), ``epis
 row per episode), ``tb/`` (TensorBoard scalars), ``checkpoints/`` (everything a resumed run needs
 to continue identically), ``episodes.jsonl.gz`` (every episode's step log, for replay),
 ``training.rrd`` (the rerun recording), and at the end ``policy.pt`` (state dict and metadata),
-``policy.onnx`` and ``curve.png``.
+``policy.onnx`` and ``curve.png``. The folder's layout and its crash-safe writing (a run killed at
+any moment resumes identically) live in :mod:`lhd_mujoco.recording.runs`.
 """
 
 from __future__ import annotations
 
-import csv
+import contextlib
 import dataclasses
-import gzip
-import json
 import logging
 import math
 import os
@@ -26,30 +25,24 @@ import numpy as np
 import torch
 
 from lhd_mujoco import paths
+from lhd_mujoco.config import ExperimentCfg, to_dict
 from lhd_mujoco.learning.dqn import DQNAgent, QNetwork
-from lhd_mujoco.config import ExperimentCfg, from_dict, to_dict
-from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.learning.experiment import inner, make_env
+from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.rerun_stream import Recorder, recording
+from lhd_mujoco.recording.runs import (  # noqa: F401  (Run and CSV_FIELDS: imported from here too)
+    CSV_FIELDS,
+    Run,
+    RunLockedError,
+    append_episode_log,
+    append_row,
+    csv_header,
+    resume_point,
+    save_checkpoint,
+    truncate,
+)
+from lhd_mujoco.util.atomic import atomic_path, atomic_write_json
 
-CSV_FIELDS = [
-    "episode",
-    "return",
-    "agent_return",
-    "length",
-    "agent_steps",
-    "follower_steps",
-    "success",
-    "crash",
-    "mid_reached",
-    "final_distance",
-    "progress",
-    "sim_time",
-    "epsilon",
-    "loss",
-    "q_mean",
-    "wall_time",
-]
 #: Per-episode environment seeds: ``SEED_STRIDE * seed + episode``.
 SEED_STRIDE = 100_003
 
@@ -64,18 +57,6 @@ def action_names(env) -> list[str]:
 
 def episode_seed(cfg: ExperimentCfg, episode: int) -> int:
     return SEED_STRIDE * cfg.seed + episode
-
-
-def _atomic_torch_save(obj: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 @dataclasses.dataclass
@@ -161,67 +142,9 @@ def route_progress(lhd) -> float:
     return max(route.project(np.asarray(s.front_axle)) for s in lhd.history)
 
 
-class Run:
-    """The files of one training run."""
-
-    def __init__(self, root: Path) -> None:
-        self.root = root
-        self.config = root / "config.json"
-        self.csv = root / "episodes.csv"
-        self.logs = root / "episodes.jsonl.gz"
-        self.checkpoints = root / "checkpoints"
-        self.policy = root / "policy.pt"
-        self.onnx = root / "policy.onnx"
-        self.curve = root / "curve.png"
-        self.recording = root / "training.rrd"
-        self.tb = root / "tb"
-
-    def experiment(self) -> ExperimentCfg:
-        if not self.config.is_file():
-            raise FileNotFoundError(f"{self.root}: not a training run (no config.json)")
-        return from_dict(ExperimentCfg, json.loads(self.config.read_text()), where=str(self.config))
-
-    def latest_checkpoint(self) -> Path | None:
-        found = sorted(self.checkpoints.glob("episode_*.pt"))
-        return found[-1] if found else None
-
-    def rows(self) -> list[dict[str, Any]]:
-        if not self.csv.is_file():
-            return []
-        with self.csv.open() as f:
-            return list(csv.DictReader(f))
-
-    def episode_logs(self) -> list[EpisodeLog]:
-        if not self.logs.is_file():
-            return []
-        out = []
-        with gzip.open(self.logs, "rt") as f:
-            for line in f:
-                out.append(EpisodeLog.from_json(json.loads(line)))
-        return out
-
-    def episode_log(self, episode: int) -> EpisodeLog:
-        for log in self.episode_logs():
-            if log.episode == episode:
-                return log
-        raise KeyError(f"{self.logs}: no episode {episode}")
-
-
 def _truncate_run(run: Run, last_episode: int) -> None:
     """Drop the rows and logs a run wrote after its last checkpoint (before resuming)."""
-    rows = [r for r in run.rows() if int(r["episode"]) <= last_episode]
-    tmp = run.csv.with_name(".episodes.csv.tmp")
-    with tmp.open("w", newline="") as f:
-        w = csv.DictWriter(f, CSV_FIELDS)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, run.csv)
-    logs = [log for log in run.episode_logs() if log.episode <= last_episode]
-    tmp = run.logs.with_name(".episodes.jsonl.gz.tmp")
-    with gzip.open(tmp, "wt") as f:
-        for log in logs:
-            f.write(json.dumps(log.to_json()) + "\n")
-    os.replace(tmp, run.logs)
+    truncate(run, last_episode)
 
 
 def export_policy(agent: DQNAgent, env, cfg: ExperimentCfg, run: Run) -> None:
@@ -236,14 +159,14 @@ def export_policy(agent: DQNAgent, env, cfg: ExperimentCfg, run: Run) -> None:
         "action_names": action_names(env),
         "experiment": to_dict(cfg),
     }
-    _atomic_torch_save(meta, run.policy)
+    with atomic_path(run.policy) as tmp:
+        torch.save(meta, tmp)
     model = agent.q.eval()
     dummy = torch.zeros(1, meta["n_inputs"])
-    tmp = run.onnx.with_name(".policy.onnx.tmp")
     quiet = logging.getLogger("torch.onnx")
     level = quiet.level
     quiet.setLevel(logging.ERROR)  # the exporter logs about optional torchvision operators
-    with warnings.catch_warnings():  # torch's own exporter internals, not ours
+    with atomic_path(run.onnx) as tmp, warnings.catch_warnings():  # torch's exporter internals
         warnings.filterwarnings("ignore", message=".*LeafSpec.*", category=FutureWarning)
         torch.onnx.export(
             model,
@@ -256,7 +179,6 @@ def export_policy(agent: DQNAgent, env, cfg: ExperimentCfg, run: Run) -> None:
             verbose=False,
         )
     quiet.setLevel(level)
-    os.replace(tmp, run.onnx)
 
 
 def load_policy(path: Path) -> tuple[QNetwork, dict[str, Any]]:
@@ -297,10 +219,9 @@ def save_curve(rows: list[dict[str, Any]], path: Path, title: str) -> None:
     axes[2].set_xlabel("episode")
     axes[2].legend(loc="upper right")
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def train(
@@ -316,108 +237,111 @@ def train(
     from tqdm import tqdm
 
     run = Run(root or paths.RUNS_DIR / cfg.name)
-    start = 0
-    state = None
     if resume:
         cfg = run.experiment()
-        ckpt = run.latest_checkpoint()
-        if ckpt is not None:
-            state = torch.load(ckpt, weights_only=True)
-            start = int(state["episode"]) + 1
-            _truncate_run(run, start - 1)
-    elif run.config.exists() and not force:
-        raise RunExistsError(f"{run.root}: a run is already there (use --resume or --force)")
-    elif force and run.root.exists():
-        import shutil
+    with run.lock():  # held to the end: a second trainer on this folder is refused
+        start = 0
+        state = None
+        if resume:
+            state, start = resume_point(run)  # reports the checkpoints it passes over
+        elif run.config.exists() and not force:
+            raise RunExistsError(f"{run.root}: a run is already there (use --resume or --force)")
+        elif force:
+            run.clear()
+        run.checkpoints.mkdir(exist_ok=True)
+        atomic_write_json(run.config, to_dict(cfg))
 
-        shutil.rmtree(run.root)
-    run.root.mkdir(parents=True, exist_ok=True)
-    run.checkpoints.mkdir(exist_ok=True)
-    _atomic_write_text(run.config, json.dumps(to_dict(cfg), indent=2))
-
-    torch.set_num_threads(1)
-    torch.use_deterministic_algorithms(True)
-    env = make_env(cfg)
-    lhd = inner(env)
-    agent = DQNAgent(
-        env.observation_space.shape[0],
-        env.action_space.n,
-        cfg.dqn,
-        cfg.seed,
-        lhd.observation_scale(),
-    )
-    if state is not None:
-        agent.load_state_dict(state["agent"])
-    writer = SummaryWriter(str(run.tb), purge_step=start if start else None)
-    new_csv = not run.csv.exists() or start == 0
-    mode = record if record is not None else cfg.record
-    target = {"file": run.recording, "none": None}.get(mode, mode)
-    if target == run.recording and start > 0:
-        target = run.root / f"training_from_{start:05d}.rrd"  # the first part stays readable
-    t_start = time.perf_counter()
-    decisions = 0
-    with (
-        recording(target, f"{cfg.name}-train", cfg.rerun_url) as recorder,
-        run.csv.open("w" if new_csv else "a", newline="") as fcsv,
-        gzip.open(run.logs, "wt" if start == 0 else "at") as flogs,
-    ):
-        w = csv.DictWriter(fcsv, CSV_FIELDS)
-        if new_csv:
-            w.writeheader()
-        bar = tqdm(
-            range(start, cfg.episodes),
-            mininterval=0.2 if sys.stderr.isatty() else 10.0,
-            initial=start,
-            total=cfg.episodes,
-            disable=not progress,
-            desc=cfg.name,
-            unit="ep",
-            dynamic_ncols=True,
+        torch.set_num_threads(1)
+        torch.use_deterministic_algorithms(True)
+        env = make_env(cfg)
+        lhd = inner(env)
+        agent = DQNAgent(
+            env.observation_space.shape[0],
+            env.action_space.n,
+            cfg.dqn,
+            cfg.seed,
+            lhd.observation_scale(),
         )
-        recent: list[float] = []
-        try:
-            for ep in bar:
-                rec = recorder if recorder is not None and ep % cfg.record_every == 0 else None
-                result = run_episode(env, agent, cfg, ep, episode_seed(cfg, ep), recorder=rec)
-                row = result.row
-                w.writerow(row)
+        if state is not None:
+            agent.load_state_dict(state["agent"])
+        writer = SummaryWriter(str(run.tb), purge_step=start if start else None)
+        mode = record if record is not None else cfg.record
+        target = {"file": run.recording, "none": None}.get(mode, mode)
+        start_decision = 0
+        if target == run.recording:
+            target = run.recording_part(start)  # earlier parts stay as they are, readable
+            for stale in run.recording_parts()[1:]:  # of attempts that began after ``start``
+                if int(stale.stem.rsplit("_", 1)[1]) > start:
+                    stale.unlink()
+            start_decision = sum(
+                int(r["length"]) for r in run.rows() if int(r["episode"]) % cfg.record_every == 0
+            )
+        t_start = time.perf_counter()
+        decisions = 0
+        with contextlib.ExitStack() as stack:
+            recorder = stack.enter_context(
+                recording(target, f"{cfg.name}-train", cfg.rerun_url, start_decision=start_decision)
+            )
+            fcsv = stack.enter_context(run.csv.open("w" if start == 0 else "a", newline=""))
+            flogs = stack.enter_context(run.logs.open("wb" if start == 0 else "ab"))
+            if start == 0:
+                fcsv.write(csv_header())
                 fcsv.flush()
-                flogs.write(json.dumps(result.log.to_json()) + "\n")
-                decisions += row["agent_steps"]
-                recent = ([*recent, row["return"]])[-20:]
-                for tag, key in (
-                    ("charts/episodic_return", "return"),
-                    ("charts/episodic_length", "length"),
-                    ("charts/success", "success"),
-                    ("charts/crash", "crash"),
-                    ("charts/epsilon", "epsilon"),
-                    ("charts/agent_steps", "agent_steps"),
-                    ("charts/follower_steps", "follower_steps"),
-                    ("losses/td_loss", "loss"),
-                    ("losses/q_values", "q_mean"),
-                ):
-                    if not (isinstance(row[key], float) and math.isnan(row[key])):
-                        writer.add_scalar(tag, row[key], ep)
-                elapsed = time.perf_counter() - t_start
-                writer.add_scalar("charts/SPS", decisions / max(elapsed, 1e-9), ep)
-                bar.set_postfix(
-                    ret=f"{row['return']:.1f}",
-                    mean20=f"{np.mean(recent):.1f}",
-                    ok=row["success"],
-                    eps=f"{agent.epsilon:.2f}",
-                    dps=f"{decisions / max(elapsed, 1e-9):.0f}",
-                )
-                last = ep == cfg.episodes - 1
-                if last or (cfg.checkpoint_every and (ep + 1) % cfg.checkpoint_every == 0):
-                    fcsv.flush()
-                    flogs.flush()
-                    _atomic_torch_save(
-                        {"episode": ep, "agent": agent.state_dict(), "config": to_dict(cfg)},
-                        run.checkpoints / f"episode_{ep:05d}.pt",
+            bar = tqdm(
+                range(start, cfg.episodes),
+                mininterval=0.2 if sys.stderr.isatty() else 10.0,
+                initial=start,
+                total=cfg.episodes,
+                disable=not progress,
+                desc=cfg.name,
+                unit="ep",
+                dynamic_ncols=True,
+            )
+            recent: list[float] = []
+            try:
+                for ep in bar:
+                    rec = recorder if recorder is not None and ep % cfg.record_every == 0 else None
+                    result = run_episode(env, agent, cfg, ep, episode_seed(cfg, ep), recorder=rec)
+                    row = result.row
+                    append_row(fcsv, row)
+                    append_episode_log(flogs, result.log.to_json())
+                    decisions += row["agent_steps"]
+                    recent = ([*recent, row["return"]])[-20:]
+                    for tag, key in (
+                        ("charts/episodic_return", "return"),
+                        ("charts/episodic_length", "length"),
+                        ("charts/success", "success"),
+                        ("charts/crash", "crash"),
+                        ("charts/epsilon", "epsilon"),
+                        ("charts/agent_steps", "agent_steps"),
+                        ("charts/follower_steps", "follower_steps"),
+                        ("losses/td_loss", "loss"),
+                        ("losses/q_values", "q_mean"),
+                    ):
+                        if not (isinstance(row[key], float) and math.isnan(row[key])):
+                            writer.add_scalar(tag, row[key], ep)
+                    elapsed = time.perf_counter() - t_start
+                    writer.add_scalar("charts/SPS", decisions / max(elapsed, 1e-9), ep)
+                    bar.set_postfix(
+                        ret=f"{row['return']:.1f}",
+                        mean20=f"{np.mean(recent):.1f}",
+                        ok=row["success"],
+                        eps=f"{agent.epsilon:.2f}",
+                        dps=f"{decisions / max(elapsed, 1e-9):.0f}",
                     )
-        finally:
-            bar.close()
-            writer.close()
-    export_policy(agent, env, cfg, run)
-    save_curve(run.rows(), run.curve, f"{cfg.name} ({cfg.algorithm}, seed {cfg.seed})")
-    return run
+                    last = ep == cfg.episodes - 1
+                    if last or (cfg.checkpoint_every and (ep + 1) % cfg.checkpoint_every == 0):
+                        for f in (fcsv, flogs):  # on disk before the checkpoint that counts on them
+                            f.flush()
+                            os.fsync(f.fileno())
+                        save_checkpoint(
+                            run.checkpoint_path(ep),
+                            {"episode": ep, "agent": agent.state_dict(), "config": to_dict(cfg)},
+                            save=torch.save,
+                        )
+            finally:
+                bar.close()
+                writer.close()
+        export_policy(agent, env, cfg, run)
+        save_curve(run.rows(), run.curve, f"{cfg.name} ({cfg.algorithm}, seed {cfg.seed})")
+        return run

@@ -9,9 +9,13 @@ yellow where the agent did, as the paper's Fig. 17), ``plots/reward``, ``plots/q
 ``plots/return``, ``plots/episode``. Timelines: ``decision`` (a global step counter) and
 ``sim_time`` (simulated seconds within the episode).
 
-A file recording is written to a temporary file and moved into place when the recorder closes,
-which :func:`recording` guarantees even when the run is interrupted (the stream is disconnected,
-so the file has its footer).
+A file recording is written in place and flushed to disk at least every ``flush_every`` seconds
+(2 s by default), so the file of a process killed outright (SIGKILL, a crash) is readable up to
+its last flush: a file without a footer reads up to its last complete message, with
+:class:`rerun.chunk.RrdReader` and in the viewer. :func:`recording` closes it properly (the stream
+is disconnected, which writes the footer) however the block ends otherwise (errors, Ctrl-C,
+SIGTERM). A resumed training run records into a new part (``start_decision`` continues the
+``decision`` timeline) that the viewer opens together with the earlier ones.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import contextlib
 import math
 import os
 import signal
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -84,12 +89,21 @@ class Recorder:
     """Streams episodes of an :class:`lhd_mujoco.envs.tunnel_env.LhdTunnelEnv` to rerun.
 
     ``target``: a ``.rrd`` path, ``"spawn"`` (a local viewer) or ``"connect"`` (``url``).
+    ``flush_every``: the longest stretch [s of wall-clock] logged data waits before it is flushed
+    to the file. ``start_decision``: where the ``decision`` timeline starts (a resumed run).
     """
 
-    def __init__(self, target: str | Path, recording_id: str, url: str = "") -> None:
+    def __init__(
+        self,
+        target: str | Path,
+        recording_id: str,
+        url: str = "",
+        flush_every: float = 2.0,
+        start_decision: int = 0,
+    ) -> None:
         self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
         self.path: Path | None = None
-        self._tmp: Path | None = None
+        self.flush_every = flush_every
         if str(target) == "spawn":
             self.rec.spawn()
         elif str(target) == "connect":
@@ -97,9 +111,11 @@ class Recorder:
         else:
             self.path = Path(target)
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-            self.rec.save(self._tmp)
-        self.decision = 0
+            if self.path.exists():  # a part left by an earlier, killed attempt: written anew
+                os.unlink(self.path)
+            self.rec.save(self.path)
+        self._flushed = time.monotonic()
+        self.decision = start_decision
         self._static_done = False
         self._trail: list[tuple[float, float, float]] = []
         self._drivers: list[str] = []
@@ -154,6 +170,13 @@ class Recorder:
                     static=True,
                 )
         self._static_done = True
+
+    def maybe_flush(self) -> None:
+        """Flush to the file if the last flush is ``flush_every`` seconds old."""
+        now = time.monotonic()
+        if now - self._flushed >= self.flush_every:
+            self.rec.flush()
+            self._flushed = now
 
     # --- per decision ---------------------------------------------------------------------
     def begin_episode(self, episode: int) -> None:
@@ -210,6 +233,7 @@ class Recorder:
             names = action_names or [str(i) for i in range(len(q_values))]
             for name, q in zip(names, q_values, strict=True):
                 rec.log(f"plots/q/{name}", rr.Scalars(float(q)))
+        self.maybe_flush()
 
     def end_episode(self, episode: int, episode_return: float) -> None:
         """The finished path, split into stretches by driver, and the episode's return."""
@@ -231,27 +255,27 @@ class Recorder:
                 f"world/paths/episode_{episode:05d}",
                 rr.LineStrips3D(strips, colors=colors, radii=0.05),
             )
+        self.maybe_flush()
 
     def close(self) -> None:
-        """Flush, disconnect (writes the footer) and move the file into place."""
+        """Flush and disconnect (writes the footer)."""
         if self.closed:
             return
         self.closed = True
         self.rec.flush()
         self.rec.disconnect()
-        if self._tmp is not None and self._tmp.exists():
-            os.replace(self._tmp, self.path)
 
 
 @contextlib.contextmanager
 def recording(
-    target: str | Path | None, recording_id: str, url: str = ""
+    target: str | Path | None, recording_id: str, url: str = "", **kwargs
 ) -> Iterator[Recorder | None]:
-    """A recorder that is closed properly however the block ends (errors, Ctrl-C, SIGTERM)."""
+    """A recorder that is closed properly however the block ends (errors, Ctrl-C, SIGTERM);
+    ``kwargs`` go to :class:`Recorder`."""
     if target in (None, "none", ""):
         yield None
         return
-    rec = Recorder(target, recording_id, url)
+    rec = Recorder(target, recording_id, url, **kwargs)
     previous = signal.getsignal(signal.SIGTERM)
 
     def on_term(signum, frame):  # turn SIGTERM into an exception so ``finally`` runs

@@ -244,7 +244,7 @@ def first_episode(flags: np.ndarray) -> int | None:
 
 
 def load_rows(root: str) -> dict[str, np.ndarray]:
-    from lhd_mujoco.learning.train import Run
+    from lhd_mujoco.recording.runs import Run
 
     rows = Run(Path(root)).rows()
     cols = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]} if rows else {}

@@ -111,7 +111,7 @@ def _reachability(figures: Path, tunnel: Path) -> str:
 
 
 def _last_episodes(root: str, n: int = 10) -> list[tuple[str, list[str], list[str]]]:
-    from lhd_mujoco.learning.train import Run
+    from lhd_mujoco.recording.runs import Run
 
     logs = Run(Path(root)).episode_logs()[-n:]
     names = _action_names(root)
@@ -125,7 +125,7 @@ def _last_episodes(root: str, n: int = 10) -> list[tuple[str, list[str], list[st
 
 def _action_names(root: str) -> list[str]:
     from lhd_mujoco.envs.tunnel_env import ACTION_SETS
-    from lhd_mujoco.learning.train import Run
+    from lhd_mujoco.recording.runs import Run
 
     cfg = Run(Path(root)).experiment()
     return [a.name.lower() if a is not None else "hold" for a in ACTION_SETS[cfg.env.action_set]]
@@ -501,7 +501,7 @@ def write_report(
     tcb = _by(results, "robustness", "tcb")
     if tcb:
         from lhd_mujoco.viz.plots import stages_of, trajectories_png
-        from lhd_mujoco.learning.train import Run
+        from lhd_mujoco.recording.runs import Run
 
         logs = Run(Path(tcb[0]["root"])).episode_logs()
         path = trajectories_png(
