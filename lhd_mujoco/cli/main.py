@@ -18,8 +18,8 @@ def _fail(command: str, message: str) -> int:
 def _sim(args: argparse.Namespace) -> int:
     import mujoco
 
-    from lhd_mujoco.studies.route_drive import drive_route, save_path_png, wall_footprints
     from lhd_mujoco.machine.scene import Pose, build_scene
+    from lhd_mujoco.studies.route_drive import drive_route, save_path_png, wall_footprints
     from lhd_mujoco.tunnel import procedural
 
     tunnel = procedural.t_junction() if args.tunnel == "t_junction" else procedural.straight_drift()
@@ -40,11 +40,11 @@ def _sim(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from lhd_mujoco.learning.experiment import load_experiment
     from lhd_mujoco.learning.train import RunExistsError, train
+    from lhd_mujoco.recording.runs import Run, RunLockedError
 
+    root = None
     try:
         if args.resume:
-            from lhd_mujoco.recording.runs import Run
-
             root = Path(args.resume)
             cfg = Run(root).experiment()
         else:
@@ -58,8 +58,10 @@ def _train(args: argparse.Namespace) -> int:
         )
         t0 = time.perf_counter()
         run = train(cfg, root, resume=bool(args.resume), force=args.force, record=args.rerun)
-    except (ValueError, FileNotFoundError, RunExistsError) as e:
+    except (ValueError, FileNotFoundError, RunExistsError, RunLockedError) as e:
         return _fail("train", str(e))
+    except OSError as e:  # a full disk, an unwritable folder: one line, no traceback
+        return _fail("train", _os_error(e, root))
     except KeyboardInterrupt:
         print("lhd train: interrupted; resume with --resume", file=sys.stderr)
         return 130
@@ -71,6 +73,12 @@ def _train(args: argparse.Namespace) -> int:
         f"{ok} reached the goal; curve {run.curve}, policy {run.policy} / {run.onnx}"
     )
     return 0
+
+
+def _os_error(e: OSError, root: Path | None) -> str:
+    where = f" ({e.filename})" if e.filename else ""
+    what = e.strerror or str(e)
+    return f"cannot write the run folder {root}: {what}{where}"
 
 
 def _eval(args: argparse.Namespace) -> int:
@@ -107,9 +115,9 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _drive(args: argparse.Namespace) -> int:
+    from lhd_mujoco.envs.rewards import reward_config
     from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
     from lhd_mujoco.viewer import drive
-    from lhd_mujoco.envs.rewards import reward_config
 
     try:
         env = LhdTunnelEnv(
@@ -123,6 +131,7 @@ def _drive(args: argparse.Namespace) -> int:
 
 
 def _experiment(args: argparse.Namespace) -> int:
+    from lhd_mujoco.recording.runs import RunLockedError
     from lhd_mujoco.studies.paper import main as paper
 
     if args.which != "paper":
@@ -134,8 +143,12 @@ def _experiment(args: argparse.Namespace) -> int:
     )
     try:
         paper(out, quick=args.quick, jobs=args.jobs, ray_address=args.ray, seeds=args.seeds)
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, FileNotFoundError, RunLockedError) as e:
         return _fail("experiment", str(e))
+    except OSError as e:
+        return _fail(
+            "experiment", f"{e.strerror or e}" + (f" ({e.filename})" if e.filename else "")
+        )
     return 0
 
 

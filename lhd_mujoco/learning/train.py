@@ -331,6 +331,8 @@ def train(
                     )
                     last = ep == cfg.episodes - 1
                     if last or (cfg.checkpoint_every and (ep + 1) % cfg.checkpoint_every == 0):
+                        if recorder is not None:
+                            recorder.flush()  # no gap between a killed part and the next
                         for f in (fcsv, flogs):  # on disk before the checkpoint that counts on them
                             f.flush()
                             os.fsync(f.fileno())

@@ -9,8 +9,8 @@ yellow where the agent did, as the paper's Fig. 17), ``plots/reward``, ``plots/q
 ``plots/return``, ``plots/episode``. Timelines: ``decision`` (a global step counter) and
 ``sim_time`` (simulated seconds within the episode).
 
-A file recording is written in place and flushed to disk at least every ``flush_every`` seconds
-(2 s by default), so the file of a process killed outright (SIGKILL, a crash) is readable up to
+A file recording is written in place and flushed to disk at the end of every episode and at
+least every ``flush_every`` seconds within one (2 s by default), so the file of a process killed outright (SIGKILL, a crash) is readable up to
 its last flush: a file without a footer reads up to its last complete message, with
 :class:`rerun.chunk.RrdReader` and in the viewer. :func:`recording` closes it properly (the stream
 is disconnected, which writes the footer) however the block ends otherwise (errors, Ctrl-C,
@@ -171,6 +171,11 @@ class Recorder:
                 )
         self._static_done = True
 
+    def flush(self) -> None:
+        """Write everything logged so far to the file (a checkpoint counts on it)."""
+        self.rec.flush()
+        self._flushed = time.monotonic()
+
     def maybe_flush(self) -> None:
         """Flush to the file if the last flush is ``flush_every`` seconds old."""
         now = time.monotonic()
@@ -241,6 +246,7 @@ class Recorder:
         rec.set_time("decision", sequence=self.decision)
         rec.log("plots/return", rr.Scalars(float(episode_return)))
         if not self._trail:
+            self.flush()
             return
         strips, colors, start = [], [], 0
         for i in range(1, len(self._trail) + 1):
@@ -255,7 +261,7 @@ class Recorder:
                 f"world/paths/episode_{episode:05d}",
                 rr.LineStrips3D(strips, colors=colors, radii=0.05),
             )
-        self.maybe_flush()
+        self.flush()  # every finished episode is in the file
 
     def close(self) -> None:
         """Flush and disconnect (writes the footer)."""

@@ -34,6 +34,7 @@ import json
 import logging
 import os
 import signal
+import zipfile
 import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -258,8 +259,16 @@ def load_checkpoint(path: Path, load: Callable[[Any], Any] | None = None) -> dic
             raise DamagedFileError(f"{len(data)} bytes, {size} were written")
         if hashlib.sha256(data).hexdigest() != sha:
             raise DamagedFileError("checksum mismatch")
-    # without a sidecar (killed between the two renames, or a run from before checksums) the
-    # checkpoint itself was still written atomically: it loads or it does not
+    elif data[:4] == b"PK\x03\x04":
+        # no sidecar (killed between the two renames, or a run from before checksums): the file
+        # was still written atomically, and torch's zip format has a CRC-32 per record (that
+        # torch.load itself does not check)
+        try:
+            bad = zipfile.ZipFile(io.BytesIO(data)).testzip()
+        except (zipfile.BadZipFile, OSError, ValueError) as e:
+            raise DamagedFileError(f"not a readable zip archive ({e})") from None
+        if bad is not None:
+            raise DamagedFileError(f"CRC mismatch in {bad} (no checksum file)")
     try:
         state = load(io.BytesIO(data))
     except Exception as e:  # torch's unpickling and zip errors have no common public type

@@ -9,8 +9,8 @@ from pathlib import Path
 
 from lhd_mujoco.learning.evaluate import evaluate
 from lhd_mujoco.learning.experiment import inner, load_experiment, make_env
-from lhd_mujoco.viz.plots import stages_of, trajectories_png
 from lhd_mujoco.learning.train import Run, train
+from lhd_mujoco.viz.plots import stages_of, trajectories_png
 
 
 def run_demo(

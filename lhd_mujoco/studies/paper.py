@@ -131,29 +131,53 @@ def plan_runs(plan: Plan) -> list[RunSpec]:
     return runs
 
 
+def _same_training(a, b) -> bool:
+    """Whether two experiments train identically (checkpoints and recording aside)."""
+
+    def strip(c):
+        return dataclasses.replace(
+            c, checkpoint_every=0, record="none", record_every=1, rerun_url=""
+        )
+
+    return strip(a) == strip(b)
+
+
 def execute(spec: RunSpec, runs_dir: str) -> dict[str, Any]:
-    """Train one run (in a worker process); returns where it is and how long it took."""
+    """Train one run (in a worker process); returns where it is and how long it took. A finished
+    run of the same experiment is reused, an interrupted one resumed from its last checkpoint."""
     import torch
 
     from lhd_mujoco.learning.experiment import load_experiment
-    from lhd_mujoco.learning.train import Run, train
+    from lhd_mujoco.learning.train import train
+    from lhd_mujoco.recording.runs import Run
 
     torch.set_num_threads(1)
     cfg = load_experiment(
         spec.experiment,
-        [*spec.overrides, f"seed={spec.seed}", f"name='{spec.name}'", "checkpoint_every=0"],
+        [*spec.overrides, f"seed={spec.seed}", f"name='{spec.name}'"],
     )
+    # checkpoints so that an interrupted study resumes its runs (they do not change the results)
+    cfg = dataclasses.replace(cfg, checkpoint_every=min(50, max(1, cfg.episodes // 3)))
     root = Path(runs_dir) / spec.name
     t0 = time.perf_counter()
     done = Run(root)
-    if done.policy.is_file() and len(done.rows()) == cfg.episodes and done.experiment() == cfg:
+    try:
+        same = done.config.is_file() and _same_training(done.experiment(), cfg)
+    except ValueError:  # a config.json of another version: train afresh
+        same = False
+    if same and done.curve.is_file() and done.policy.is_file() and len(done.rows()) == cfg.episodes:
         return {"name": spec.name, "root": str(root), "seconds": None, "cached": True}
-    train(cfg, root, force=True, progress=False, record="none")
+    resumed = same and bool(done.checkpoint_files())
+    if resumed:
+        train(None, root, resume=True, progress=False, record="none")  # type: ignore[arg-type]
+    else:
+        train(cfg, root, force=True, progress=False, record="none")
     return {
         "name": spec.name,
         "root": str(root),
         "seconds": time.perf_counter() - t0,
         "cached": False,
+        "resumed": resumed,
     }
 
 
@@ -173,6 +197,8 @@ def run_all(
         nonlocal finished
         out[i], finished = result, finished + 1
         took = "cached" if result["cached"] else f"{result['seconds']:.0f} s"
+        if result.get("resumed"):
+            took += ", resumed"
         log(f"  [{finished}/{len(specs)}] {result['name']} ({took})")
 
     if ray_address:

@@ -500,8 +500,8 @@ def write_report(
     add(f"![network curves]({_save(fig, figs / 'network_curves.png')})\n")
     tcb = _by(results, "robustness", "tcb")
     if tcb:
-        from lhd_mujoco.viz.plots import stages_of, trajectories_png
         from lhd_mujoco.recording.runs import Run
+        from lhd_mujoco.viz.plots import stages_of, trajectories_png
 
         logs = Run(Path(tcb[0]["root"])).episode_logs()
         path = trajectories_png(
