@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from lhd_mujoco.cli.experiment import main
-from lhd_mujoco.learning.train import Run
+from lhd_mujoco.recording.runs import Run
 from lhd_mujoco.studies.paper import Plan, converged_at, plan_runs, run_all
 
 

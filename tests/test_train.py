@@ -13,7 +13,8 @@ import lhd_mujoco.learning.train as train_mod
 from lhd_mujoco.cli.main import main as lhd
 from lhd_mujoco.learning.evaluate import articulation_reversals, evaluate
 from lhd_mujoco.learning.experiment import load_experiment
-from lhd_mujoco.learning.train import Run, load_policy, train
+from lhd_mujoco.learning.train import load_policy, train
+from lhd_mujoco.recording.runs import Run
 
 QUICK = ["episodes=6", "checkpoint_every=3", "dqn.learn_start=8", "dqn.batch_size=8"]
 

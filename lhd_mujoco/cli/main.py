@@ -41,11 +41,11 @@ def _sim(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from lhd_mujoco.learning.experiment import load_experiment
     from lhd_mujoco.learning.train import RunExistsError, train
+    from lhd_mujoco.recording.runs import Run, RunLockedError
 
+    root = None
     try:
         if args.resume:
-            from lhd_mujoco.learning.train import Run
-
             root = Path(args.resume)
             cfg = Run(root).experiment()
         else:
@@ -59,8 +59,10 @@ def _train(args: argparse.Namespace) -> int:
         )
         t0 = time.perf_counter()
         run = train(cfg, root, resume=bool(args.resume), force=args.force, record=args.rerun)
-    except (ValueError, FileNotFoundError, RunExistsError) as e:
+    except (ValueError, FileNotFoundError, RunExistsError, RunLockedError) as e:
         return _fail("train", str(e))
+    except OSError as e:  # a full disk, an unwritable folder: one line, no traceback
+        return _fail("train", _os_error(e, root))
     except KeyboardInterrupt:
         print("lhd train: interrupted; resume with --resume", file=sys.stderr)
         return 130
@@ -72,6 +74,12 @@ def _train(args: argparse.Namespace) -> int:
         f"{ok} reached the goal; curve {run.curve}, policy {run.policy} / {run.onnx}"
     )
     return 0
+
+
+def _os_error(e: OSError, root: Path | None) -> str:
+    where = f" ({e.filename})" if e.filename else ""
+    what = e.strerror or str(e)
+    return f"cannot write the run folder {root}: {what}{where}"
 
 
 def _eval(args: argparse.Namespace) -> int:
@@ -134,6 +142,7 @@ def _drive(args: argparse.Namespace) -> int:
 
 def _experiment(args: argparse.Namespace) -> int:
     from lhd_mujoco.cli.experiment import main as paper
+    from lhd_mujoco.recording.runs import RunLockedError
 
     if args.which != "paper":
         return _fail("experiment", f"unknown experiment {args.which!r} (paper)")
@@ -144,8 +153,12 @@ def _experiment(args: argparse.Namespace) -> int:
     )
     try:
         paper(out, quick=args.quick, jobs=args.jobs, ray_address=args.ray, seeds=args.seeds)
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, FileNotFoundError, RunLockedError) as e:
         return _fail("experiment", str(e))
+    except OSError as e:
+        return _fail(
+            "experiment", f"{e.strerror or e}" + (f" ({e.filename})" if e.filename else "")
+        )
     return 0
 
 

@@ -16,9 +16,10 @@ from lhd_mujoco.config import to_dict
 from lhd_mujoco.envs.make import action_names, inner, make_env
 from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.envs.scenario import scenario_config
-from lhd_mujoco.learning.train import Run, load_policy
+from lhd_mujoco.learning.train import load_policy
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.rerun_stream import recording
+from lhd_mujoco.recording.runs import Run
 from lhd_mujoco.util.atomic import atomic_write_json, atomic_write_text
 
 #: Arrows as the paper's tables draw the actions (decrease = turn right in this model).

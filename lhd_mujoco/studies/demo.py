@@ -10,7 +10,8 @@ from pathlib import Path
 from lhd_mujoco.envs.make import inner, make_env
 from lhd_mujoco.learning.evaluate import evaluate
 from lhd_mujoco.learning.experiment import load_experiment
-from lhd_mujoco.learning.train import Run, train
+from lhd_mujoco.learning.train import train
+from lhd_mujoco.recording.runs import Run
 from lhd_mujoco.viz.plots import stages_of, trajectories_png
 
 

@@ -17,7 +17,7 @@ from lhd_mujoco.envs.tasks import TASKS
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 from lhd_mujoco.learning.evaluate import actions_table
 from lhd_mujoco.learning.experiment import load_experiment
-from lhd_mujoco.learning.train import Run
+from lhd_mujoco.recording.runs import Run
 from lhd_mujoco.studies.paper import (
     PAPER,
     Plan,
