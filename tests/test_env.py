@@ -209,3 +209,14 @@ def test_tcb_env_is_registered() -> None:
     env = gym.make(lhd_mujoco.TCB_ENV_ID, scenario=T_JUNCTION)
     obs, info = env.reset(seed=0)
     assert env.action_space == gym.spaces.Discrete(2) and "tcb_steps" in info
+
+
+def test_a_start_that_touches_the_tunnel_fails_at_reset_naming_the_point() -> None:
+    """The machine placed against the drift's wall: reset refuses, naming where and how deep;
+    the same scenario started on the centre line resets fine."""
+    start = dataclasses.replace(STRAIGHT.start, xy=(STRAIGHT.start.xy[0], 2.2))
+    env = make(scenario=dataclasses.replace(STRAIGHT, start=start))
+    with pytest.raises(ValueError, match=r"touches the tunnel .*overlap by \d+ cm") as err:
+        env.reset(seed=0)
+    assert "y=2.20 m" in str(err.value) and "wall_" in str(err.value)
+    make(scenario=STRAIGHT).reset(seed=0)

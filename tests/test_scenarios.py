@@ -38,8 +38,11 @@ def test_bundled_scenario_resolves_and_starts_clear(name: str) -> None:
         if scenario.route.project(j) > 0.0
         and np.linalg.norm(scenario.route.points - j, axis=1).min() < 2.5
     ]
-    assert len(on_route) >= {"straight": 0, "intersection": 1, "network": 2}[name]
-    assert len(scenario.junctions) >= {"straight": 0, "intersection": 1, "network": 2}[name]
+    want = {"straight": 0, "intersection": 1, "network": 2}[name]
+    if want == 0:  # a straight drift has no decision point at all
+        assert on_route == [] and len(scenario.junctions) == 0
+    else:
+        assert len(on_route) >= want and len(scenario.junctions) >= want
 
 
 def test_wall_follower_drives_the_synthetic_straight_drift_end_to_end() -> None:

@@ -179,9 +179,10 @@ class LhdTunnelEnv(gym.Env):
         clear = self.start_clearance()
         if clear.touching:
             raise ValueError(
-                f"scenario {self.cfg.scenario.name!r}: the machine at its start "
-                f"({qpos[0]:.2f}, {qpos[1]:.2f}) touches the tunnel ({clear.describe()}); "
-                "choose another start (`lhd scenario starts` lists valid ones)"
+                f"scenario in {self.cfg.scenario.tunnel}: the machine at its start (hinge at "
+                f"x={qpos[0]:.2f}, y={qpos[1]:.2f} m) touches the tunnel ({clear.describe()}); "
+                "move the scenario's start (its start.along distance, or start.xy) to where the "
+                "drift is wide enough; `lhd tunnel info MESHDIR` lists where each machine fits"
             )
         mujoco.mj_step(m, d, nstep=round(SETTLE_TIME / m.opt.timestep))
         self.start_xy = self.front_axle()
