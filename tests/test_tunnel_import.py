@@ -48,7 +48,7 @@ def test_output_and_manifest(intersection):
 
     scan = synth_scan("intersection")
     assert m["source"]["sha256"] == hashlib.sha256(scan.read_bytes()).hexdigest()
-    assert m["params"] == json.loads(json.dumps(ImportParams().to_dict()))
+    assert m["params"] == json.loads(json.dumps(import_params().to_dict()))
     assert {"lhd_mujoco", "mujoco", "open3d", "coacd", "numpy"} <= set(m["versions"])
     hulls = list((out / "hulls").glob("wall_*.obj"))
     assert len(hulls) == m["counts"]["hulls"] > 100
@@ -174,7 +174,7 @@ def test_coacd_decomposition(straight, tmp_path):
     from lhd_mujoco import paths
     from lhd_mujoco.tunnel.params import load_params
 
-    params = load_params("coacd")
+    params = import_params(load_params("coacd"))
     res = import_tunnel(paths.SCANS_DIR / "straight.ply", tmp_path / "s", params, progress=False)
     d, q = res.manifest["decomposition"], res.manifest["quality"]
     assert d["method"] == "coacd" and 0 < d["coacd_kept"] <= 1
@@ -277,9 +277,10 @@ def test_cached_reimport(intersection):
     assert again.manifest["cache_key"] == intersection.manifest["cache_key"]
     assert intersection.tunnel_xml.stat().st_mtime_ns == stamp
     sha = intersection.manifest["source"]["sha256"]
-    other = ImportParams().with_overrides({"decompose": {"tolerance": 0.06}})
-    assert cache_key(sha, ImportParams()) == intersection.manifest["cache_key"]
-    assert cache_key(sha, other) != cache_key(sha, ImportParams())
+    other = import_params().with_overrides({"decompose": {"tolerance": 0.06}})
+    assert cache_key(sha, import_params()) == intersection.manifest["cache_key"]
+    assert cache_key(sha, other) != cache_key(sha, import_params())
+    assert cache_key(sha, ImportParams()) != cache_key(sha, import_params())  # machines count
 
 
 def test_same_input_same_output(straight, tmp_path, monkeypatch):
