@@ -72,6 +72,17 @@ def rewards_by_decision(path: Path) -> dict[int, float]:
     return out
 
 
+def same(a, b) -> bool:
+    """Deep equality of checkpoint states (tensors, replay memory, RNG states, optimizer)."""
+    if isinstance(a, torch.Tensor):
+        return isinstance(b, torch.Tensor) and a.dtype == b.dtype and torch.equal(a, b)
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory) -> Run:
     cfg = load_experiment("tcb_dqn_procedural", TINY)
@@ -119,9 +130,10 @@ def test_killed_at_every_point_resumes_identically(reference: Run, tmp_path, cap
     assert [p.name for p in run.checkpoint_files()] == [
         p.name for p in reference.checkpoint_files()
     ]
+    assert not list(run.checkpoints.glob(".*tmp*"))  # the torn checkpoint's temporary file
     for mine, theirs in zip(run.checkpoint_files(), reference.checkpoint_files(), strict=True):
-        a, b = (torch.load(p, weights_only=True)["agent"]["q"] for p in (mine, theirs))
-        assert all(torch.equal(a[k], b[k]) for k in a)
+        # the same state (pickle's memo makes the bytes differ where strings were shared)
+        assert same(*(torch.load(p, weights_only=True) for p in (mine, theirs))), mine.name
     a, _ = load_policy(reference.policy)
     b, _ = load_policy(run.policy)
     for pa, pb in zip(a.state_dict().values(), b.state_dict().values(), strict=True):

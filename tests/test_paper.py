@@ -58,3 +58,37 @@ def test_convergence_criterion() -> None:
     wobble = np.r_[s, [0] * 5, [1] * 40]  # a dip below 80 %, then stable again
     assert converged_at(wobble, window=20, to_the_end=True) == 71  # 4 of the 5 misses in 20
     assert converged_at(np.ones(10), window=20) is None  # too short to tell
+
+
+def test_a_killed_study_reuses_finished_runs_and_resumes_the_interrupted(tmp_path) -> None:
+    """``lhd experiment paper`` SIGKILLed in its second run, then started again: the first run
+    is reused, the second resumed from its checkpoint, and both equal an uninterrupted study."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from lhd_mujoco.recording.runs import KILL_ENV
+    from lhd_mujoco.studies.paper import RunSpec
+
+    specs = [
+        RunSpec("crash", "short", "tcb_dqn_procedural", ("episodes=3",), 0),
+        RunSpec("crash", "long", "tcb_dqn_procedural", ("episodes=6",), 1),  # checkpoints 1, 3
+    ]
+    run_all(specs, tmp_path / "ref", jobs=1, ray_address=None, log=lambda *_: None)
+    repo = Path(__file__).resolve().parents[1]
+    code = (
+        "import sys; from pathlib import Path; from lhd_mujoco.studies.paper import RunSpec, run_all;"
+        f"run_all({specs!r}, Path({str(tmp_path / 'study')!r}), 1, None)"
+    )
+    env = {**os.environ, "PYTHONPATH": str(repo), KILL_ENV: "csv:4"}  # the long run's row 4
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, timeout=300)
+    assert p.returncode == -signal.SIGKILL, p.stderr[-2000:]
+    results = run_all(specs, tmp_path / "study", jobs=1, ray_address=None, log=lambda *_: None)
+    assert results[0]["cached"] and results[1]["resumed"]
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]  # noqa: E731
+    for spec in specs:
+        mine, theirs = (Run(tmp_path / d / spec.name) for d in ("study", "ref"))
+        assert strip(mine.rows()) == strip(theirs.rows())
+        assert mine.logs.read_bytes() == theirs.logs.read_bytes()

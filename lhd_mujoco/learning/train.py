@@ -267,6 +267,8 @@ def train(
         writer = SummaryWriter(str(run.tb), purge_step=start if start else None)
         mode = record if record is not None else cfg.record
         target = {"file": run.recording, "none": None}.get(mode, mode)
+        if start >= cfg.episodes:  # a finished run resumed: nothing left to record
+            target = None
         start_decision = 0
         if target == run.recording:
             target = run.recording_part(start)  # earlier parts stay as they are, readable

@@ -395,6 +395,9 @@ def resume_point(
 ) -> tuple[dict[str, Any] | None, int]:
     """The state to continue from and its next episode, after cutting the CSV and the log back
     to it: the newest checkpoint that verifies and that both cover, else a fresh start."""
+    for folder in (run.root, run.checkpoints):  # temporary files of writes a kill cut short
+        for tmp in folder.glob(".*.tmp*"):
+            tmp.unlink()
     rows = scan_rows(run.csv)
     logs = scan_logs(run.logs)
     for problem, path in ((rows.problem, run.csv), (logs.problem, run.logs)):
