@@ -79,7 +79,7 @@ def test_a_killed_study_reuses_finished_runs_and_resumes_the_interrupted(tmp_pat
     run_all(specs, tmp_path / "ref", jobs=1, ray_address=None, log=lambda *_: None)
     repo = Path(__file__).resolve().parents[1]
     code = (
-        "import sys; from pathlib import Path; from lhd_mujoco.studies.paper import RunSpec, run_all;"
+        "from pathlib import Path; from lhd_mujoco.studies.paper import RunSpec, run_all;"
         f"run_all({specs!r}, Path({str(tmp_path / 'study')!r}), 1, None)"
     )
     env = {**os.environ, "PYTHONPATH": str(repo), KILL_ENV: "csv:4"}  # the long run's row 4

@@ -202,7 +202,11 @@ def build_parser() -> argparse.ArgumentParser:
     ev.set_defaults(func=_eval)
 
     rp = sub.add_parser("replay", help="open a recording in rerun, or re-simulate an episode")
-    rp.add_argument("target", help="a .rrd file, or with --mujoco a run folder")
+    rp.add_argument(
+        "target",
+        help="a .rrd file or a run folder (every part of its training recording, a killed run's"
+        " too); with --mujoco a run folder",
+    )
     rp.add_argument("episode", nargs="?", help="with --mujoco: the episode number")
     rp.add_argument("--mujoco", action="store_true", help="re-simulate in the MuJoCo viewer")
     rp.add_argument("--eval", action="store_true", help="with --mujoco: an evaluation episode")

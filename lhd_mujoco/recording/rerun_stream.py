@@ -10,11 +10,12 @@ yellow where the agent did, as the paper's Fig. 17), ``plots/reward``, ``plots/q
 ``sim_time`` (simulated seconds within the episode).
 
 A file recording is written in place and flushed to disk at the end of every episode and at
-least every ``flush_every`` seconds within one (2 s by default), so the file of a process killed outright (SIGKILL, a crash) is readable up to
-its last flush: a file without a footer reads up to its last complete message, with
-:class:`rerun.chunk.RrdReader` and in the viewer. :func:`recording` closes it properly (the stream
-is disconnected, which writes the footer) however the block ends otherwise (errors, Ctrl-C,
-SIGTERM). A resumed training run records into a new part (``start_decision`` continues the
+least every ``flush_every`` seconds within one (2 s by default), so the file of a process killed
+outright (SIGKILL, a crash) is readable up to its last flush: a file without a footer reads up to
+its last complete message, with :class:`rerun.chunk.RrdReader` and in the viewer.
+:func:`recording` closes it properly (the stream is disconnected, which writes the footer)
+however the block ends otherwise (errors, Ctrl-C, SIGTERM). A resumed training run records into
+a new part (``start_decision`` continues the
 ``decision`` timeline) that the viewer opens together with the earlier ones.
 """
 
