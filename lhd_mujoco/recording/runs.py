@@ -140,6 +140,9 @@ def scan_rows(path: Path) -> RowScan:
         if len(values) != len(CSV_FIELDS):
             problem = f"line {i} has {len(values)} of {len(CSV_FIELDS)} fields"
             break
+        if not values[0].isdigit():
+            problem = f"line {i} has no episode number ({values[0][:20]!r})"
+            break
         good.append(line)
         rows.append(dict(zip(CSV_FIELDS, values, strict=True)))
     return RowScan(good, rows, problem)
