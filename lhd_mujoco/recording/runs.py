@@ -138,6 +138,9 @@ def scan_rows(path: Path) -> RowScan:
         if len(values) != len(CSV_FIELDS):
             problem = f"line {i} has {len(values)} of {len(CSV_FIELDS)} fields"
             break
+        if not values[0].isdigit():
+            problem = f"line {i} has no episode number ({values[0][:20]!r})"
+            break
         good.append(line)
         rows.append(dict(zip(CSV_FIELDS, values, strict=True)))
     return RowScan(good, rows, problem)
@@ -391,6 +394,9 @@ def resume_point(
 ) -> tuple[dict[str, Any] | None, int]:
     """The state to continue from and its next episode, after cutting the CSV and the log back
     to it: the newest checkpoint that verifies and that both cover, else a fresh start."""
+    for folder in (run.root, run.checkpoints):  # temporary files of writes a kill cut short
+        for tmp in folder.glob(".*.tmp*"):
+            tmp.unlink()
     rows = scan_rows(run.csv)
     logs = scan_logs(run.logs)
     for problem, path in ((rows.problem, run.csv), (logs.problem, run.logs)):
