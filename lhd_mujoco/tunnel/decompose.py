@@ -274,7 +274,7 @@ class _Shell:
         verts = np.unique(t.ravel())
         v = self.s.vertices
         foot = verts[self.foot[verts]]
-        inner = v[verts] - self.s.normals[verts] * (self.tol_vertex[verts] / 2)[:, None]
+        inner = v[verts] - self.s.normals[verts] * (self.tol_vertex[verts] * self.p.behind)[:, None]
         pts = np.concatenate([inner, self.outer[verts], self.foot_point[foot]])
         # probes: this patch's surface, and every other surface point the hull could reach
         # (a hull must not stand proud of the floor or a neighbour either)

@@ -79,6 +79,13 @@ def _cell_percentile(raster: Raster, pts: np.ndarray, q: float) -> np.ndarray:
     return out.reshape(raster.shape)
 
 
+def _closing(mask: np.ndarray, radius_cells: float) -> np.ndarray:
+    """Binary closing by a disk that treats the raster's border as open (no erosion there)."""
+    r = int(np.ceil(radius_cells)) + 1
+    big = ndimage.binary_closing(np.pad(mask, r), disk(radius_cells), border_value=0)
+    return big[r:-r, r:-r]
+
+
 def _nan_median_filter(values: np.ndarray, size: int) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN: wanted
@@ -119,9 +126,10 @@ def estimate_floor(
     cells_per_m = 1.0 / params.cell
     floor_sup = raster.count(xy[(h > -0.2) & (h < 0.3)]) > 0
     roof_sup = raster.count(xy[h > params.min_roof_height]) > 0
-    close = disk(1.0 * cells_per_m)
-    roof_c = ndimage.binary_fill_holes(ndimage.binary_closing(roof_sup, close, border_value=0))
-    floor_c = ndimage.binary_fill_holes(ndimage.binary_closing(floor_sup, close, border_value=0))
+    # scan shadows (floor behind parked equipment, a sparse map's gaps) are bridged
+    bridge = max(params.shadow_bridge, 1.0) * cells_per_m
+    roof_c = ndimage.binary_fill_holes(_closing(roof_sup, bridge))
+    floor_c = ndimage.binary_fill_holes(_closing(floor_sup, bridge))
     domain = roof_c & floor_c
 
     # clutter: small clusters standing free inside the open space at machine height (the

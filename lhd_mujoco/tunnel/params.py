@@ -110,6 +110,9 @@ class FloorParams:
     """Real floor points within this distance [m] of a wall are kept (the wall foot)."""
     min_area: float = 15.0
     """Smallest drivable area [m^2] of a tunnel, and of a disconnected piece kept."""
+    shadow_bridge: float = 2.0
+    """Radius [m] of the closing that bridges holes in the scanned floor and roof (scan
+    shadows behind parked equipment, a sparse map's gaps): gaps up to twice this wide."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,6 +161,10 @@ class DecomposeParams:
     tolerance: float = 0.08
     """Hulls follow the surface within +-half this [m] (half proud, half behind) near the
     drivable centre lines."""
+    behind: float = 0.25
+    """Where a hull's inner face lies, as a fraction of the tolerance behind the scanned
+    surface (0.5: the band +-tolerance/2 is centred; less: rays that graze a wall meet the
+    hull where they meet the wall, at the cost of more splits)."""
     near: float = 8.0
     """Distance [m] in plan from a drivable centre line within which ``tolerance`` holds."""
     far_tolerance: float = 0.25
@@ -202,6 +209,13 @@ class TopologyParams:
     """Height above the floor [m] at which drift widths are measured wall to wall."""
     merge_junctions: float = 3.0
     """Junction nodes closer than this [m] are one junction."""
+    min_width: float = 2.6
+    """Narrowest drift [m] the route graph follows (the 14-t loader's width). The graph follows
+    the tunnel's open columns, so clutter standing in a drift (parked equipment, pipes, the
+    scanner's operator) and scan shadows do not cut a drift out of the network."""
+    end_clearance: float = 2.5
+    """A dead end is carried on along its drift until the face (or the scan's end) is this
+    close ahead [m] (a thinned wide drift stops about its half width short of it)."""
 
 
 @dataclasses.dataclass(frozen=True)

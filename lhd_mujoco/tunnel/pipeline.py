@@ -301,7 +301,7 @@ def _run(
     with steps.step("topology") as info:
         tp = params.topology
         skeleton = _topology.extract_skeleton(
-            floor.footprint,
+            _topology.route_mask(floor.domain, floor.raster.cell, tp.min_width),
             floor.raster,
             tp.opening,
             tp.min_branch_length,
@@ -309,6 +309,7 @@ def _run(
             tp.smooth,
             tp.spacing,
             path,
+            end_clearance=tp.end_clearance,
         )
         widths = _WidthGauge(radar, tp.width_height)
         graph = _topology.build_graph(

@@ -34,6 +34,9 @@ from lhd_mujoco.tunnel.topology import Route, RouteGraph
 BOX_REAR, BOX_FRONT, BOX_WIDTH, BOX_HEIGHT = 5.6, 5.4, 2.6, 2.45
 AXLE_FRONT, AXLE_REAR, WHEEL_RADIUS = 1.8, 2.0, 0.875
 MAX_ARTICULATION = math.radians(38.0)
+#: Ray origins closer than this to the scanned surface [m] (or inside something standing in
+#: the drift) are skipped: the figures are measured from the open space.
+STATION_CLEARANCE = 0.3
 
 
 def _geom_ids(model: mujoco.MjModel, prefix: str) -> np.ndarray:
@@ -130,11 +133,18 @@ def fidelity_and_leaks(
     rock = _RockDepth(tunnel_xml)
     errors: list[np.ndarray] = []
     worst_fid: list[tuple[float, list[float], list[float], float, float]] = []
-    n_leak = n_escape = n_rays_leak = 0
+    n_leak = n_escape = n_rays_leak = n_skipped = 0
     worst: list[dict[str, Any]] = []
     sphere = _sphere(64)
     for p, tangent, eid in stations(graph, params.station_spacing):
-        for h in params.fan_heights:
+        # the centre line follows the tunnel, and may pass clutter standing in a drift
+        # (parked equipment): rays start only from points in the scanned open space
+        origins = [p + np.array([0.0, 0.0, h]) for h in (*params.fan_heights, 1.5)]
+        open_ = rock.in_open_space(np.array(origins), STATION_CLEARANCE)
+        n_skipped += int((~open_).sum())
+        for h, ok_here in zip(params.fan_heights, open_[:-1], strict=True):
+            if not ok_here:
+                continue
             o = p + np.array([0.0, 0.0, h])
             dirs = _fan(tangent, params.fan_rays)
             if h == params.fan_heights[len(params.fan_heights) // 2]:
@@ -156,6 +166,8 @@ def fidelity_and_leaks(
                     )
                 )
                 worst_fid = sorted(worst_fid, reverse=True)[:5]
+        if not open_[-1]:
+            continue
         o = p + np.array([0.0, 0.0, 1.5])
         ds, dc = caster.cast(o, sphere, True), caster.cast(o, sphere, False)
         n_rays_leak += len(sphere)
@@ -205,6 +217,7 @@ def fidelity_and_leaks(
     return {
         "fidelity": {
             "rays": len(err),
+            "origins_skipped": n_skipped,
             "median": round(med, 4),
             "p95": round(p95, 4),
             "max": round(float(err.max()), 4) if len(err) else None,
@@ -248,6 +261,15 @@ class _RockDepth:
         mesh = o3d.io.read_triangle_mesh(str(Path(tunnel_xml).parent / "visual.obj"))
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
+
+    def in_open_space(self, pts: np.ndarray, clearance: float) -> np.ndarray:
+        """Whether each point (N, 3) lies in the open space (inside the closed scanned
+        surface, not inside something standing in it) at least ``clearance`` [m] from it."""
+        import open3d as o3d
+
+        q = o3d.core.Tensor(np.asarray(pts, dtype=np.float32))
+        inside = self.scene.compute_occupancy(q, nsamples=3).numpy() > 0.5
+        return inside & (self.scene.compute_distance(q).numpy() >= clearance)
 
     def leaks(self, o: np.ndarray, d: np.ndarray, dc: float, tol: float) -> bool:
         """Whether the ray from ``o`` (in the open space) along ``d`` gets deeper than ``tol``

@@ -463,6 +463,7 @@ def extract_skeleton(
     smooth: float,
     spacing: float,
     path: str = "scan",
+    end_clearance: float = 0.0,
 ) -> Skeleton:
     """Centre lines of the footprint as a graph (plan coordinates)."""
     cell = raster.cell
@@ -497,13 +498,15 @@ def extract_skeleton(
         return float(dist[r, c])
 
     # prune side openings too shallow to be drifts, then merge close junctions, until stable
+    # (pixel clusters where the chain only kinks are no junctions: merged away first, so a
+    # side drift is judged by its whole depth from the drift it leaves)
     for _ in range(50):
-        changed = False
+        changed = _merge_degree_two(g)
         for u, v, k, d in list(g.edges(keys=True, data=True)):
             if not g.has_edge(u, v, k) or u == v:
                 continue
             du, dv = g.degree(u), g.degree(v)
-            if (du == 1) == (dv == 1):
+            if (du == 1) == (dv == 1) or max(du, dv) < 3:
                 continue  # not a spur (an isolated drift keeps both ends)
             end, junc = (u, v) if du == 1 else (v, u)
             depth = pix_len(d["pix"]) + dist_at(g.nodes[end]["rc"]) - dist_at(g.nodes[junc]["rc"])
@@ -536,16 +539,67 @@ def extract_skeleton(
         n: raster.xy(np.array([g.nodes[n]["rc"][0]]), np.array([g.nodes[n]["rc"][1]]))[0]
         for n in g.nodes
     }
-    edges = []
+    raw_xy = []
     for u, v, _k, d in g.edges(keys=True, data=True):
         pix = d["pix"]
         xy = raster.xy(pix[:, 0], pix[:, 1])
         # chains are traced from u or v: orient from u to v
         if np.linalg.norm(xy[0] - nodes[u]) > np.linalg.norm(xy[-1] - nodes[u]):
             xy = xy[::-1]
-        xy = np.vstack([nodes[u], xy, nodes[v]])
-        edges.append((u, v, _smooth_resample(xy, smooth, spacing)))
+        raw_xy.append((u, v, np.vstack([nodes[u], xy, nodes[v]])))
+    if end_clearance > 0:
+        # a thinned wide drift ends about its half width short of its face: carry each end on
+        # along its drift until the face (or the scan's end) is ``end_clearance`` ahead
+        for i, (u, v, xy) in enumerate(raw_xy):
+            if u == v:
+                continue
+            for end in (u, v):
+                if g.degree(end) != 1:
+                    continue
+                line = xy if end == v else xy[::-1]
+                ext = _extend_end(line, free, dist, raster, end_clearance)
+                if ext is None:
+                    continue
+                nodes[end] = ext[-1]
+                line = np.vstack([line, ext])
+                xy = line if end == v else line[::-1]
+            raw_xy[i] = (u, v, xy)
+    edges = [(u, v, _smooth_resample(xy, smooth, spacing)) for u, v, xy in raw_xy]
     return Skeleton(raster, dist, nodes, edges, all_lines)
+
+
+def _extend_end(
+    line: np.ndarray, free: np.ndarray, dist: np.ndarray, raster: Raster, clearance: float
+) -> np.ndarray | None:
+    """Points (K, 2) carrying the plan polyline ``line`` on beyond its last point, straight
+    along its last 3 m, while the free cell ahead is at least ``clearance`` [m] from the
+    footprint's edge; None when it cannot go on."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
+    if s[-1] < 1e-6:
+        return None
+    back = line[int(np.searchsorted(s, max(s[-1] - 3.0, 0.0)))]
+    d = line[-1] - back
+    if np.linalg.norm(d) < 1e-6:
+        return None
+    d = d / np.linalg.norm(d)
+    out = []
+    step = raster.cell
+    for k in range(1, int(50.0 / step)):
+        q = line[-1] + d * k * step
+        if not raster.inside(q[None, :])[0]:
+            break
+        iy, ix = raster.index(q[None, :])
+        if not free[iy[0], ix[0]] or dist[iy[0], ix[0]] < clearance:
+            break
+        out.append(q)
+    return np.array(out) if out else None
+
+
+def route_mask(domain: np.ndarray, cell: float, min_width: float) -> np.ndarray:
+    """The plan area the route graph follows: the tunnel's open columns (floor below, roof
+    above; clutter standing in a drift and scan shadows do not cut it) where a vehicle
+    ``min_width`` [m] wide fits between the walls (a morphological opening)."""
+    return ndimage.binary_opening(domain, disk(0.5 * min_width / cell))
 
 
 def _contract(g: nx.MultiGraph, u: int, v: int, k: int) -> None:
