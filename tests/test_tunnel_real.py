@@ -44,13 +44,16 @@ def test_quality(jinchuan):
 def test_route_graph_has_the_main_drift_and_its_junction(jinchuan):
     g = RouteGraph.load(jinchuan.route_json)
     assert len(g.junctions()) >= 1
-    # the main drift runs about east-south-east and descends ~2 m over its length
-    longest = max(g.edges.values(), key=lambda e: e.length)
-    assert longest.length > 30.0
-    d = longest.polyline[-1] - longest.polyline[0]
+    # the main drift runs about east-south-east from its west end to its east end (several
+    # edges: side drifts leave it), about 5 m wide
+    main = g.path(
+        g.nearest_node([-10.5, 2.0], kind="end"), g.nearest_node([71.5, -13.0], kind="end")
+    )
+    assert main.length > 75.0
+    d = main.polyline[-1] - main.polyline[0]
     bearing = math.degrees(math.atan2(d[1], d[0])) % 180
     assert 160 < bearing < 180 or bearing < 5
-    assert np.median(longest.widths) == pytest.approx(5.0, abs=1.0)
+    assert np.median(main.widths) == pytest.approx(5.0, abs=1.0)
     # floor-level centre line: within a few cm of the floor height field the tunnel carries
     zs = np.concatenate([e.polyline[:, 2] for e in g.edges.values()])
     assert -6.0 < zs.min() and zs.max() < 1.0

@@ -55,6 +55,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         metavar="SECTION.KEY=VALUE",
         help="override one parameter, e.g. --set decompose.tolerance=0.06 (repeatable)",
     )
+    imp.add_argument(
+        "--up",
+        choices=("x", "y", "z"),
+        default=None,
+        help="the scan's axis that points up (default z; the scan is turned to z up)",
+    )
     imp.add_argument("--tolerance", type=float, default=None, help="hull tolerance [m]")
     imp.add_argument("--voxel", type=float, default=None, help="surface grid cell [m]")
     imp.add_argument(
@@ -116,6 +122,8 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
                 put(section, key, value)
     if args.units is not None:
         put("load", "units", args.units)
+    if args.up is not None:
+        put("load", "up_axis", args.up)
     if args.tolerance is not None:
         put("decompose", "tolerance", args.tolerance)
     if args.voxel is not None:

@@ -67,6 +67,8 @@ class FloorModel:
 
 def _cell_percentile(raster: Raster, pts: np.ndarray, q: float) -> np.ndarray:
     """Per-cell ``q`` quantile (0..1) of z (NaN in empty cells)."""
+    if len(pts) == 0:
+        return np.full(raster.shape, np.nan)
     iy, ix = raster.index(pts)
     key = iy * raster.shape[1] + ix
     order = np.lexsort((pts[:, 2], key))
@@ -126,11 +128,16 @@ def estimate_floor(
     cells_per_m = 1.0 / params.cell
     floor_sup = raster.count(xy[(h > -0.2) & (h < 0.3)]) > 0
     roof_sup = raster.count(xy[h > params.min_roof_height]) > 0
-    # scan shadows (floor behind parked equipment, a sparse map's gaps) are bridged
+    # scan shadows (floor behind parked equipment, the handheld scanner's blind zone where a
+    # walk started, a sparse map's gaps) are bridged up to the walls, which bound both the
+    # floor and the roof; holes up to max_hole_area are filled (larger ones are pillars
+    # between drifts)
+    wall_sup = raster.count(xy[(h > params.wall_band[0]) & (h < params.wall_band[1])]) > 0
     bridge = max(params.shadow_bridge, 1.0) * cells_per_m
-    roof_c = ndimage.binary_fill_holes(_closing(roof_sup, bridge))
-    floor_c = ndimage.binary_fill_holes(_closing(floor_sup, bridge))
-    domain = roof_c & floor_c
+    holes = int(params.max_hole_area / params.cell**2)
+    roof_c = fill_small_holes(_closing(roof_sup | wall_sup, bridge), holes)
+    floor_c = fill_small_holes(_closing(floor_sup | wall_sup, bridge), holes)
+    domain = fill_small_holes(roof_c & floor_c, holes)
 
     # clutter: small clusters standing free inside the open space at machine height (the
     # scanner's operator seen at every scan, dust, people), then specks too small to matter
@@ -186,6 +193,47 @@ def estimate_floor(
     roof = fill_nearest(roof, np.isfinite(roof) & (roof > params.min_roof_height))
     roof = np.minimum(roof + 0.3, top)
     return FloorModel(raster, height, free, domain, top, clear, clutter, roof, walls)
+
+
+def up_axis_hint(
+    points: np.ndarray, normals: np.ndarray, params: FloorParams, up_axis: str = "z"
+) -> str:
+    """Why a cloud with ``up_axis`` up did not look like a tunnel, for the user: which
+    other axis of the scan would give a floor under a roof (the scan's x, y, z), or that
+    none does. ``points`` and ``normals`` are in the world frame the import used."""
+    from lhd_mujoco.tunnel.params import UP_AXES
+
+    # world columns of the scan's own axes: scan axis a is world column UP_AXES[up].index(a)
+    order = UP_AXES[up_axis]
+    scan_cols = {a: order.index("xyz".index(a)) for a in "xyz"}
+    spans = np.percentile(points, 99, axis=0) - np.percentile(points, 1, axis=0)
+    found = []
+    for axis in "xyz":
+        if axis == up_axis:
+            continue
+        up = scan_cols[axis]
+        rest = [c for c in range(3) if c != up]
+        cols = [*rest, up]
+        try:
+            fm = estimate_floor(points[:, cols], normals[:, cols], params)
+        except TunnelImportError:
+            continue
+        found.append((fm.area, axis, fm.clear_height))
+    span = ", ".join(f"{a} {spans[scan_cols[a]]:.1f} m" for a in "xyz")
+    head = (
+        f"with the scan's {up_axis} axis up no floor lies under a roof (the scan spans {span})"
+    )
+    if not found:
+        return (
+            f"{head}, and neither does it with another axis up: the cloud is no tunnel scan "
+            "the importer can read (a drift needs a floor with a roof above it)"
+        )
+    found.sort(reverse=True)
+    options = " or ".join(
+        f"its {a} axis up ({area:.0f} m^2 of floor, {h:.1f} m to the roof): --up {a}"
+        for area, a, h in found
+    )
+    return f"{head}; it looks like a tunnel with {options} (load.up_axis)"
 
 
 def flatten(

@@ -24,6 +24,9 @@ from lhd_mujoco.tunnel.errors import TunnelImportError
 
 #: Scale factor to metres of each accepted ``--units`` value.
 UNIT_SCALES: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+#: Column order that turns a scan with the named axis up into the world frame (z up); each
+#: is a rotation (a cyclic permutation), so the scan is not mirrored.
+UP_AXES: dict[str, tuple[int, int, int]] = {"x": (1, 2, 0), "y": (2, 0, 1), "z": (0, 1, 2)}
 #: Where the named presets live (``--preset NAME`` reads ``configs/tunnels/NAME.toml``).
 PRESETS_DIR = CONFIGS_DIR / "tunnels"
 
@@ -34,6 +37,9 @@ class LoadParams:
 
     units: str = "m"
     """Units of the scan's coordinates: ``m``, ``cm`` or ``mm``."""
+    up_axis: str = "z"
+    """The scan's axis that points up (``x``, ``y`` or ``z``): the scan is turned so that it
+    becomes the world's z (x up: world = (y, z, x); y up: world = (z, x, y))."""
     min_points: int = 2000
     """Fewest finite points a scan must have."""
     max_nonfinite_fraction: float = 0.05
@@ -110,6 +116,9 @@ class FloorParams:
     """Real floor points within this distance [m] of a wall are kept (the wall foot)."""
     min_area: float = 15.0
     """Smallest drivable area [m^2] of a tunnel, and of a disconnected piece kept."""
+    max_hole_area: float = 40.0
+    """Holes in the scanned floor or roof up to this area [m^2] are filled (under parked
+    equipment, scan shadows); larger ones are pillars between drifts (a ring of drifts)."""
     shadow_bridge: float = 2.0
     """Radius [m] of the closing that bridges holes in the scanned floor and roof (scan
     shadows behind parked equipment, a sparse map's gaps): gaps up to twice this wide."""
@@ -297,6 +306,10 @@ class ImportParams:
         if self.load.units not in UNIT_SCALES:
             raise TunnelImportError(
                 "parameters", f"unknown units {self.load.units!r} (use {', '.join(UNIT_SCALES)})"
+            )
+        if self.load.up_axis not in UP_AXES:
+            raise TunnelImportError(
+                "parameters", f"unknown load.up_axis {self.load.up_axis!r} (use x, y or z)"
             )
         if self.decompose.method not in ("shell", "coacd"):
             raise TunnelImportError(

@@ -287,7 +287,13 @@ def _run(
         normals = _pc.estimate_normals(pts, params.clean.normal_radius, params.clean.normal_max_nn)
         info["points"] = len(pts)
     with steps.step("floor") as info:
-        floor = _floor.estimate_floor(pts, normals, params.floor, path)
+        try:
+            floor = _floor.estimate_floor(pts, normals, params.floor, path)
+        except TunnelImportError as err:
+            if "--units" in err.problem:
+                raise
+            hint = _floor.up_axis_hint(pts, normals, params.floor, params.load.up_axis)
+            raise TunnelImportError(err.path, f"{err.problem}; {hint}") from None
         flat, flat_counts = _floor.flatten(pts, floor, params.floor)
         flat_normals = _pc.estimate_normals(
             flat, params.clean.normal_radius, params.clean.normal_max_nn
@@ -356,8 +362,10 @@ def _run(
             "nonfinite_dropped": sc.n_nonfinite,
         },
         "frame": {
-            "description": "world = scale * scan + offset; metres, z up",
+            "description": "world = scale * scan + offset; metres, z up (scan columns "
+            "reordered so that the scan's up axis is z)",
             "units": params.load.units,
+            "up_axis": params.load.up_axis,
             "scale": sc.scale,
             "offset": sc.offset.tolist(),
         },

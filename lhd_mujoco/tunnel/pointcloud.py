@@ -20,7 +20,7 @@ from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
 from lhd_mujoco.tunnel.errors import TunnelImportError
-from lhd_mujoco.tunnel.params import UNIT_SCALES, CleanParams, LoadParams
+from lhd_mujoco.tunnel.params import UNIT_SCALES, UP_AXES, CleanParams, LoadParams
 
 #: File suffixes read, and the reader of each.
 FORMATS: dict[str, str] = {
@@ -102,7 +102,9 @@ def read_scan(path: str | Path, params: LoadParams | None = None) -> Scan:
         )
 
     scale = UNIT_SCALES[params.units]
-    xyz = xyz * scale
+    if params.up_axis not in UP_AXES:
+        raise TunnelImportError(path, f"unknown up axis {params.up_axis!r} (use x, y or z)")
+    xyz = xyz[:, list(UP_AXES[params.up_axis])] * scale
     _check_extent(path, xyz, params)
     offset = np.zeros(3)
     if np.abs(xyz).max() > params.recenter_beyond:
