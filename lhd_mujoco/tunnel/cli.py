@@ -188,6 +188,14 @@ def summary(manifest: dict[str, Any], out_dir: Path, cached: bool = False) -> st
         f"{clear.get('touching')} touching, min {clear.get('min_clearance')} m  "
         f"{mark(clear.get('pass'))}",
     ]
+    clutter = manifest.get("floor", {}).get("clutter", [])
+    if clutter:
+        tall = max(clutter, key=lambda c: c["height"])
+        lines.append(
+            f"  floor clutter left standing (not flattened): {len(clutter)}, the largest "
+            f"{clutter[0]['area_m2']} m^2 at {tuple(clutter[0]['xyz'])}, the tallest "
+            f"{tall['height']} m at {tuple(tall['xyz'])} (manifest floor.clutter)"
+        )
     return "\n".join(lines)
 
 

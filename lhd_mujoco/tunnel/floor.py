@@ -195,6 +195,62 @@ def estimate_floor(
     return FloorModel(raster, height, free, domain, top, clear, clutter, roof, walls)
 
 
+def standing_clutter(
+    points: np.ndarray, floor: FloorModel, params: FloorParams, limit: int = 50
+) -> list[dict[str, object]]:
+    """Things standing on the drifts' floor that the flattening leaves (taller than
+    ``max_debris_height``: parked equipment, a refuge chamber, a barrier, stacked material):
+    the machine-height obstacles at least ``edge_margin`` + 0.5 m inside the open columns'
+    edge, away from the walls, that do not reach the roof (rock corners). One dict each, largest first (at most ``limit``): ``xyz``
+    (plan centre, floor height there) [m], ``height`` above the floor [m], ``area_m2``."""
+    r = floor.raster
+    inner = ndimage.binary_erosion(
+        floor.domain, disk((params.edge_margin + 0.5) / r.cell), border_value=0
+    )
+    label, n = ndimage.label(floor.walls & inner, structure=np.ones((3, 3)))
+    if n == 0:
+        return []
+    area = np.bincount(label.ravel(), minlength=n + 1) * r.cell**2
+    h = points[:, 2] - floor.height_at(points[:, :2])
+    iy, ix = r.index(points)
+    lab = np.where(r.inside(points), label[iy, ix], 0)
+    # height: from the floor up through the points without a gap of 0.5 m (the roof above
+    # does not count)
+    standing = np.flatnonzero((lab > 0) & (h > params.wall_band[0]) & ~floor.clutter)
+    order = standing[np.lexsort((h[standing], lab[standing]))]
+    top = np.zeros(n + 1)
+    for run in np.split(order, np.flatnonzero(np.diff(lab[order])) + 1):
+        if not len(run):
+            continue
+        hs = h[run]
+        gap = np.flatnonzero(np.diff(hs) > 0.5)
+        top[lab[run[0]]] = hs[gap[0]] if len(gap) else hs[-1]
+    out = []
+    ys, xs = np.nonzero(label)
+    cx = np.bincount(label[ys, xs], weights=r.xy(ys, xs)[:, 0], minlength=n + 1)
+    cy = np.bincount(label[ys, xs], weights=r.xy(ys, xs)[:, 1], minlength=n + 1)
+    cells = np.bincount(label[ys, xs], minlength=n + 1)
+    roof = np.bincount(label[ys, xs], weights=floor.roof[ys, xs], minlength=n + 1)
+    roof /= np.maximum(cells, 1)
+    for k in np.argsort(-area[1:]) + 1:
+        if area[k] < params.min_obstacle_area or top[k] <= params.max_debris_height:
+            continue
+        if top[k] > 0.85 * roof[k]:
+            continue  # rock up to the roof: a wall's corner or a pillar, not clutter
+        xy = np.array([cx[k] / cells[k], cy[k] / cells[k]])
+        z = float(floor.height_at(xy[None, :])[0])
+        out.append(
+            {
+                "xyz": [round(float(xy[0]), 2), round(float(xy[1]), 2), round(z, 2)],
+                "height": round(float(top[k]), 2),
+                "area_m2": round(float(area[k]), 2),
+            }
+        )
+        if len(out) >= limit:
+            break
+    return out
+
+
 def up_axis_hint(
     points: np.ndarray, normals: np.ndarray, params: FloorParams, up_axis: str = "z"
 ) -> str:
@@ -220,9 +276,7 @@ def up_axis_hint(
             continue
         found.append((fm.area, axis, fm.clear_height))
     span = ", ".join(f"{a} {spans[scan_cols[a]]:.1f} m" for a in "xyz")
-    head = (
-        f"with the scan's {up_axis} axis up no floor lies under a roof (the scan spans {span})"
-    )
+    head = f"with the scan's {up_axis} axis up no floor lies under a roof (the scan spans {span})"
     if not found:
         return (
             f"{head}, and neither does it with another axis up: the cloud is no tunnel scan "

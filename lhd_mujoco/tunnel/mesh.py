@@ -32,19 +32,57 @@ from lhd_mujoco.tunnel.params import SurfaceParams
 @dataclasses.dataclass
 class Volume:
     """The voxel grid of the open space. Arrays are indexed ``[ix, iy, iz]``; voxel
-    ``(i, j, k)`` has its centre at ``origin + (i, j, k) * voxel``."""
+    ``(i, j, k)`` has its centre at ``origin + (i, j, k) * voxel``, or, when ``base`` is
+    given, at ``(origin_x + i * voxel, origin_y + j * voxel, base(i, j) + k * voxel)``: the
+    columns follow the floor (a ramp climbing 45 m needs no grid 45 m high)."""
 
     origin: np.ndarray
-    """(3,) centre of voxel (0, 0, 0) [m]."""
+    """(3,) centre of voxel (0, 0, 0) [m] (its z unused when ``base`` is given)."""
     voxel: float
     void: np.ndarray
     """bool: the open space."""
     sdf: np.ndarray
     """float32: signed distance-like value [m], positive in the open space."""
+    base: np.ndarray | None = None
+    """(nx, ny) world z [m] of each column's first voxel centre (smooth: a bilinear
+    interpolation between columns), or None for a regular grid."""
 
     def to_index(self, p: np.ndarray) -> np.ndarray:
         """Fractional voxel coordinates of points ``p`` (N, 3)."""
-        return (np.asarray(p) - self.origin) / self.voxel
+        p = np.asarray(p, dtype=np.float64).reshape(-1, 3)
+        if self.base is None:
+            return (p - self.origin) / self.voxel
+        i = (p[:, 0] - self.origin[0]) / self.voxel
+        j = (p[:, 1] - self.origin[1]) / self.voxel
+        b = ndimage.map_coordinates(self.base, [i, j], order=1, mode="nearest")
+        return np.column_stack([i, j, (p[:, 2] - b) / self.voxel])
+
+    def to_world(self, ijk: np.ndarray) -> np.ndarray:
+        """World points [m] (N, 3) of fractional voxel coordinates ``ijk`` (N, 3)."""
+        ijk = np.asarray(ijk, dtype=np.float64).reshape(-1, 3)
+        if self.base is None:
+            return self.origin + ijk * self.voxel
+        b = ndimage.map_coordinates(self.base, [ijk[:, 0], ijk[:, 1]], order=1, mode="nearest")
+        return np.column_stack(
+            [
+                self.origin[0] + ijk[:, 0] * self.voxel,
+                self.origin[1] + ijk[:, 1] * self.voxel,
+                b + ijk[:, 2] * self.voxel,
+            ]
+        )
+
+    def centres(self, flat: np.ndarray) -> np.ndarray:
+        """World centres [m] (N, 3) of the voxels with flat indices ``flat``."""
+        i, j, k = np.unravel_index(flat, self.void.shape)
+        if self.base is None:
+            return self.origin + np.column_stack([i, j, k]) * self.voxel
+        return np.column_stack(
+            [
+                self.origin[0] + i * self.voxel,
+                self.origin[1] + j * self.voxel,
+                self.base[i, j] + k * self.voxel,
+            ]
+        )
 
     def sample_void(self, p: np.ndarray, smooth: np.ndarray | None = None) -> np.ndarray:
         """Open-space indicator (0..1, trilinear) at points ``p`` (N, 3)."""
@@ -113,19 +151,18 @@ def build_volume(
     dom_xy = floor.raster.xy(dom_y, dom_x)
     lo_xy = dom_xy.min(axis=0) - 1.5
     hi_xy = dom_xy.max(axis=0) + 1.5
-    f_dom = floor.height[floor.domain]
     top = min(floor.top, params.max_height)
-    lo = np.array([*lo_xy, f_dom.min() - 1.0])
-    hi = np.array([*hi_xy, f_dom.max() + top + 1.0])
-    origin = np.floor(lo / v) * v + v / 2
-    shape = tuple(int(n) for n in np.ceil((hi - origin) / v).astype(int) + 1)
+    below = 1.0  # the grid starts this far below the floor in every column
+    origin = np.array([*(np.floor(lo_xy / v) * v + v / 2), 0.0])
+    nx, ny = (int(n) for n in np.ceil((hi_xy - origin[:2]) / v).astype(int) + 1)
+    nz = int(np.ceil((below + top + 1.0) / v)) + 1
+    shape = (nx, ny, nz)
     if np.prod(shape) > 400_000_000:
         raise TunnelImportError(
             path, f"open-space grid of {shape} voxels is too large; raise surface.voxel"
         )
-    nx, ny, nz = shape
 
-    # columns: floor height and open-space domain
+    # columns: floor height and open-space domain; the grid follows the floor
     gx = origin[0] + np.arange(nx) * v
     gy = origin[1] + np.arange(ny) * v
     cx, cy = np.meshgrid(gx, gy, indexing="ij")
@@ -136,11 +173,13 @@ def build_volume(
     dom_col = (floor.domain[iy, ix] & inside).reshape(nx, ny)
     foot_col = (floor.footprint[iy, ix] & inside).reshape(nx, ny)
     roof_col = np.minimum(floor.roof[iy, ix], params.max_height).reshape(nx, ny)
-    z = origin[2] + np.arange(nz) * v
-    h = z[None, None, :] - f_col[:, :, None]  # height above the floor of each voxel
+    del cx, cy, col, iy, ix, inside
+    vol = Volume(origin, v, np.zeros(shape, dtype=bool), np.zeros(0, np.float32), f_col - below)
+    # height above the floor of each voxel: the same in every column
+    h = (np.arange(nz) * v - below)[None, None, :]
 
     occ = np.zeros(shape, dtype=bool)
-    ijk = np.floor((points - origin) / v + 0.5).astype(np.int64)
+    ijk = np.floor(vol.to_index(points) + 0.5).astype(np.int64)
     ok = ((ijk >= 0) & (ijk < np.array(shape))).all(axis=1)
     occ[tuple(ijk[ok].T)] = True
     r = round(params.close_gaps / v)
@@ -169,7 +208,8 @@ def build_volume(
 
     # normals into the open space
     smooth_void = ndimage.gaussian_filter(void.astype(np.float32), 1.0)
-    vol = Volume(origin, v, void, np.zeros(shape, dtype=np.float32))
+    vol.void = void
+    del label, opened, core, free, domain, seeds
     d = 2.5 * v  # beyond the barrier around the points
     ahead = vol.sample_void(points + d * normals, smooth_void)
     behind = vol.sample_void(points - d * normals, smooth_void)
@@ -181,24 +221,30 @@ def build_volume(
     near = ndimage.binary_dilation(
         occ, ndimage.generate_binary_structure(3, 1), iterations=band_vox
     )
-    sdf = np.where(void, params.band, -params.band).astype(np.float32)
+    sdf = np.where(void, np.float32(params.band), np.float32(-params.band))
+    del smooth_void
     idx = np.flatnonzero(near)
-    centres = origin + np.column_stack(np.unravel_index(idx, shape)) * v
+    del near
     tree = cKDTree(points)
     k = min(params.neighbors, len(points))
-    dist, nb = tree.query(centres, k=k, distance_upper_bound=params.band, workers=-1)
-    if k == 1:
-        dist, nb = dist[:, None], nb[:, None]
-    valid = np.isfinite(dist)
-    nb_safe = np.where(valid, nb, 0)
-    w = np.where(valid, np.exp(-((dist / params.kernel) ** 2)), 0.0) * confidence[nb_safe]
-    plane = np.einsum("qkj,qkj->qk", centres[:, None, :] - points[nb_safe], normals[nb_safe])
-    wsum = w.sum(axis=1)
-    has = wsum > 1e-6
-    val = np.where(has, (w * plane).sum(axis=1) / np.maximum(wsum, 1e-12), 0.0)
-    val = np.clip(val, -params.band, params.band)
     flat = sdf.reshape(-1)
-    flat[idx[has]] = val[has]
+    pts32, nrm32 = points.astype(np.float32), normals.astype(np.float32)
+    for lo in range(0, len(idx), 200_000):  # in chunks: bounded memory on large maps
+        part = idx[lo : lo + 200_000]
+        centres = vol.centres(part)
+        dist, nb = tree.query(centres, k=k, distance_upper_bound=params.band, workers=-1)
+        if k == 1:
+            dist, nb = dist[:, None], nb[:, None]
+        valid = np.isfinite(dist)
+        nb_safe = np.where(valid, nb, 0)
+        w = np.where(valid, np.exp(-((dist / params.kernel) ** 2)), 0.0) * confidence[nb_safe]
+        rel = centres.astype(np.float32)[:, None, :] - pts32[nb_safe]
+        plane = np.einsum("qkj,qkj->qk", rel, nrm32[nb_safe])
+        wsum = w.sum(axis=1)
+        has = wsum > 1e-6
+        val = np.where(has, (w * plane).sum(axis=1) / np.maximum(wsum, 1e-12), 0.0)
+        val = np.clip(val, -params.band, params.band)
+        flat[part[has]] = val[has]
     sdf = ndimage.gaussian_filter(sdf, 0.5)
     vol.sdf = sdf
     return vol, normals
@@ -237,7 +283,7 @@ def extract_surface(
     tris = tmesh.triangle.indices.numpy().astype(np.int64)
     if len(tris) == 0:
         raise TunnelImportError(path, "no surface could be reconstructed around the open space")
-    verts = vol.origin + (verts - 1.0) * vol.voxel
+    verts = vol.to_world(verts - 1.0)
     mesh = o3d.geometry.TriangleMesh(
         o3d.utility.Vector3dVector(verts), o3d.utility.Vector3iVector(tris.astype(np.int32))
     )

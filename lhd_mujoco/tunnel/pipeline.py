@@ -299,6 +299,8 @@ def _run(
             flat, params.clean.normal_radius, params.clean.normal_max_nn
         )
         info["footprint_m2"] = round(floor.area, 1)
+        clutter = _floor.standing_clutter(pts, floor, params.floor)
+        info["clutter_left"] = len(clutter)
     with steps.step("surface") as info:
         volume, flat_normals = _mesh.build_volume(flat, flat_normals, floor, params.surface, path)
         field = _mesh.smoothed_field(volume, params.surface.fill, params.surface.inset)
@@ -384,6 +386,10 @@ def _run(
         "floor": {
             "footprint_m2": round(floor.area, 2),
             "clear_height_m": round(floor.clear_height, 3),
+            "clutter": clutter,
+            "clutter_note": "things standing on the drifts' floor taller than "
+            "floor.max_debris_height that the flattening leaves (obstacles): plan centre and "
+            "floor height (xyz, m), height above the floor (m), plan area (m^2), largest first",
             "height_range_m": [
                 round(float(floor.height[floor.domain].min()), 3),
                 round(float(floor.height[floor.domain].max()), 3),

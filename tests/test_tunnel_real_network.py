@@ -1,0 +1,146 @@
+"""The route graph of a real scan is its whole drivable network: checked against points read
+off the scans' plan views by eye (the drift's ``drift_ends.json`` beside the scan; the mine
+map's ``tests/data/jinchuan_mine_map_ends.json``), not against what the importer prints.
+
+The scans are third-party data read in place from ``../shared/data``; the tests skip without
+them. The mine map (about 270 m of drift) imports in about a minute and a half: it is
+marked slow."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lhd_mujoco import paths
+from lhd_mujoco.tunnel.pipeline import import_tunnel
+from lhd_mujoco.tunnel.topology import RouteGraph
+
+DRIFT_ENDS = paths.JINCHUAN_SCAN.parent / "drift_ends.json"
+MINE_MAP = paths.SHARED_DATA_DIR / "jinchuan_mine_map" / "21_all_25_all.pcd"
+MINE_REF = Path(__file__).parent / "data" / "jinchuan_mine_map_ends.json"
+#: A route-graph edge passes this close [m] to every reference point.
+NEAR = 5.0
+
+
+def _to_polylines(g: RouteGraph, xy) -> float:
+    q = np.asarray(xy, dtype=np.float64)
+    return min(float(np.hypot(*(e.polyline[:, :2] - q).T).min()) for e in g.edges.values())
+
+
+def _to_node(g: RouteGraph, xy, kind: str) -> float:
+    q = np.asarray(xy, dtype=np.float64)
+    return min(
+        float(np.hypot(*(np.asarray(n.xyz[:2]) - q))) for n in g.nodes.values() if n.kind == kind
+    )
+
+
+# --- the drift ---------------------------------------------------------------------------------
+
+drift = pytest.mark.skipif(
+    not paths.JINCHUAN_SCAN.is_file(), reason=f"real scan not present: {paths.JINCHUAN_SCAN}"
+)
+
+
+@pytest.fixture(scope="module")
+def jinchuan():
+    # the same output folder and parameters as test_tunnel_real: imported once for both
+    return import_tunnel(
+        paths.JINCHUAN_SCAN, paths.MESHES_DIR / "jinchuan_drift_0421", progress=False
+    )
+
+
+@drift
+def test_drift_every_reference_point_is_on_the_route_graph(jinchuan):
+    ref = json.loads(DRIFT_ENDS.read_text())["points"]
+    g = jinchuan.graph
+    far = {k: round(_to_polylines(g, p), 1) for k, p in ref.items()}
+    assert all(d <= NEAR for d in far.values()), far
+
+
+@drift
+def test_drift_ends_and_junctions(jinchuan):
+    ref = json.loads(DRIFT_ENDS.read_text())["points"]
+    g = jinchuan.graph
+    ends = ["west end", "north-west side drift", "north-east side drift", "south drift end"]
+    ends.append("east end")
+    far = {k: round(_to_node(g, ref[k], "end"), 1) for k in ends}
+    assert all(d <= NEAR for d in far.values()), far
+    assert len(g.ends()) == 5
+    # the T-junction of the south drift and the two side drifts' mouths
+    assert len(g.junctions()) == 3
+    for xy in ([32.5, -6.0], [17.0, -1.5], [46.5, -7.0]):
+        assert _to_node(g, xy, "junction") <= NEAR
+    # one network: every end reaches every other
+    a = g.ends()[0]
+    for b in g.ends()[1:]:
+        assert g.path(a, b).length > 10.0
+
+
+@drift
+def test_drift_clutter_left_standing_is_reported(jinchuan):
+    """Read off the plan view: a parked machine near the west end (about x -8..-2, y 1.5..4,
+    2.2 m high) and a barrier across the south drift (about y -19)."""
+    clutter = jinchuan.manifest["floor"]["clutter"]
+    assert clutter and all({"xyz", "height", "area_m2"} <= set(c) for c in clutter)
+
+    def near(xy, r):
+        return [c for c in clutter if np.hypot(c["xyz"][0] - xy[0], c["xyz"][1] - xy[1]) < r]
+
+    machine = near([-5.0, 2.7], 3.0)
+    assert machine and 1.5 < max(c["height"] for c in machine) < 3.0
+    assert near([30.5, -19.5], 3.0)
+    z = jinchuan.graph.nodes[jinchuan.graph.nearest_node([-5.0, 2.7])].xyz[2]
+    assert abs(machine[0]["xyz"][2] - z) < 1.0  # on the floor there
+
+
+# --- the mine map ------------------------------------------------------------------------------
+
+mine = pytest.mark.skipif(not MINE_MAP.is_file(), reason=f"mine map not present: {MINE_MAP}")
+
+
+@pytest.fixture(scope="module")
+def mine_map():
+    return import_tunnel(MINE_MAP, paths.MESHES_DIR / "jinchuan_mine_map", progress=False)
+
+
+@pytest.mark.slow
+@mine
+def test_mine_map_every_drift_end_is_an_end_of_the_graph(mine_map):
+    ref = json.loads(MINE_REF.read_text())
+    g = mine_map.graph
+    far = {k: round(_to_polylines(g, p), 1) for k, p in ref["ends"].items()}
+    assert all(d <= NEAR for d in far.values()), far
+    far = {k: round(_to_node(g, p, "end"), 1) for k, p in ref["ends"].items()}
+    assert all(d <= NEAR + 2.0 for d in far.values()), far
+
+
+@pytest.mark.slow
+@mine
+def test_mine_map_junctions_and_drifts_are_on_the_graph(mine_map):
+    ref = json.loads(MINE_REF.read_text())
+    g = mine_map.graph
+    points = {**ref["junctions"], **ref["mid"]}
+    far = {k: round(_to_polylines(g, p), 1) for k, p in points.items()}
+    assert all(d <= NEAR for d in far.values()), far
+    far = {k: round(_to_node(g, p, "junction"), 1) for k, p in ref["junctions"].items()}
+    assert all(d <= NEAR + 2.0 for d in far.values()), far
+    # one network, and it climbs the ramp: the east end lies about 50 m above the west end
+    west = g.nearest_node(ref["ends"]["west end"], kind="end")
+    east = g.nearest_node(ref["ends"]["east end"], kind="end")
+    route = g.path(west, east)
+    assert route.length > 270.0
+    assert 40.0 < g.nodes[east].xyz[2] - g.nodes[west].xyz[2] < 60.0
+    # the two parallel drifts and their two cross drifts form a ring around a pillar
+    assert len(g.edges) - len(g.nodes) + 1 >= 1
+
+
+@pytest.mark.slow
+@mine
+def test_mine_map_quality(mine_map):
+    q = mine_map.manifest["quality"]
+    assert q["fidelity"]["median"] <= 0.10 and q["fidelity"]["p95"] <= 0.30
+    assert q["leaks"]["leaking"] == 0 and q["leaks"]["escaping_scanned_surface"] == 0
+    assert q["leaks"]["ends_closed"] == q["leaks"]["ends"]
