@@ -201,8 +201,9 @@ def standing_clutter(
     """Things standing on the drifts' floor that the flattening leaves (taller than
     ``max_debris_height``: parked equipment, a refuge chamber, a barrier, stacked material):
     the machine-height obstacles at least ``edge_margin`` + 0.5 m inside the open columns'
-    edge, away from the walls, that do not reach the roof (rock corners). One dict each, largest first (at most ``limit``): ``xyz``
-    (plan centre, floor height there) [m], ``height`` above the floor [m], ``area_m2``."""
+    edge, away from the walls, that do not reach the roof (rock corners). One dict each,
+    largest first (at most ``limit``): ``xyz`` (plan centre, floor height there) [m],
+    ``height`` above the floor [m], ``area_m2``."""
     r = floor.raster
     inner = ndimage.binary_erosion(
         floor.domain, disk((params.edge_margin + 0.5) / r.cell), border_value=0
