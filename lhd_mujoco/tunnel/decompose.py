@@ -254,19 +254,14 @@ class _Shell:
         return out
 
     def _components(self, tri: np.ndarray) -> list[np.ndarray]:
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
+        """``tri`` split into its vertex-connected parts."""
         if len(tri) == 1:
             return [tri]
         t = self.s.triangles[tri]
-        verts, inv = np.unique(t.ravel(), return_inverse=True)
-        inv = inv.reshape(-1, 3)
-        rows = np.repeat(np.arange(len(tri)), 3)
-        m = coo_matrix((np.ones(len(rows)), (rows, inv.ravel())), shape=(len(tri), len(verts)))
-        adj = (m @ m.T).tocoo()
-        n, lab = connected_components(adj, directed=False)
-        return [tri[lab == i] for i in range(n)] if n > 1 else [tri]
+        _, inv = np.unique(t.ravel(), return_inverse=True)
+        lab = _component_labels(inv.reshape(-1, 3))
+        roots = np.unique(lab)
+        return [tri[lab == r] for r in roots] if len(roots) > 1 else [tri]
 
     def points(self, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Inner points (vertices, edge midpoints, centroids), their normals, hull points."""
@@ -317,6 +312,30 @@ class _Shell:
         for part, pdata in zip(best[1], best[2], strict=True):
             out.extend(self.split(part, depth + 1, pdata))
         return out
+
+
+def _component_labels(inv: np.ndarray) -> np.ndarray:
+    """Connected-component label (the smallest member's index) of each triangle of ``inv``
+    (T, 3) vertex indices 0..V-1; triangles sharing a vertex are connected. Min-label
+    propagation with pointer jumping (plain numpy: patches are small, and building a sparse
+    graph for each cost more than the hulls)."""
+    n = len(inv)
+    flat = inv.ravel()
+    nv = int(flat.max()) + 1
+    lab = np.arange(n)
+    while True:
+        lv = np.full(nv, n)
+        np.minimum.at(lv, flat, np.repeat(lab, 3))
+        new = np.minimum(lab, lv[inv].min(axis=1))
+        new = new[new]
+        while True:  # jump to the root
+            nxt = new[new]
+            if (nxt == new).all():
+                break
+            new = nxt
+        if (new == lab).all():
+            return lab
+        lab = new
 
 
 def _resample_plan(xy: np.ndarray, step: float) -> np.ndarray:

@@ -49,21 +49,50 @@ def _geom_ids(model: mujoco.MjModel, prefix: str) -> np.ndarray:
     return np.array(out, dtype=np.int64)
 
 
+#: The last ray caster built: ((path, mtime, size), caster).
+_CASTER: list[Any] = [None]
+
+
 class RayCaster:
-    """Casts rays against a tunnel's collision geometry and against its scanned surface."""
+    """Casts rays against a tunnel's collision geometry and against its scanned surface.
+
+    The geometry is the compiled MJCF's (MuJoCo reads the files): every collision geom
+    (``wall_*`` hulls, the ``floor_*`` height field) and every radar geom, in world
+    coordinates, as MuJoCo places them. The rays themselves are cast by open3d against a
+    bounding-volume hierarchy of those triangles (MuJoCo's ``mj_multiRay`` tests every geom
+    for every ray: minutes on a mine map of tens of thousands of hulls)."""
+
+    def __new__(cls, tunnel_xml: str | Path) -> RayCaster:
+        # the fidelity, leak and clearance figures of one import share one caster
+        path = Path(tunnel_xml).resolve()
+        key = (str(path), path.stat().st_mtime_ns, path.stat().st_size)
+        if _CASTER[0] is not None and _CASTER[0][0] == key:
+            return _CASTER[0][1]
+        caster = super().__new__(cls)
+        _CASTER[0] = (key, caster)
+        return caster
 
     def __init__(self, tunnel_xml: str | Path) -> None:
+        import open3d as o3d
+
+        if getattr(self, "_scenes", None) is not None:
+            return  # cached (see __new__)
         self.model = mujoco.MjModel.from_xml_path(str(tunnel_xml))
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_kinematics(self.model, self.data)
         walls = _geom_ids(self.model, C.TUNNEL_WALL_PREFIX)
         floors = _geom_ids(self.model, C.TUNNEL_FLOOR_PREFIX)
         self.collision = np.concatenate([walls, floors])
-        self.model.geom_rgba[self.collision, 3] = 1.0  # rays skip alpha-0 geoms
-        self.data = mujoco.MjData(self.model)
-        mujoco.mj_forward(self.model, self.data)
-        self.groups_coll = np.zeros(6, np.uint8)
-        self.groups_coll[C.TUNNEL_COLLISION_GROUP] = 1
-        self.groups_scan = np.zeros(6, np.uint8)
-        self.groups_scan[C.RADAR_GEOM_GROUP] = 1
+        radar = np.flatnonzero(self.model.geom_group == C.RADAR_GEOM_GROUP)
+        self._scenes = {}
+        for key, geoms in (("scan", radar), ("collision", self.collision)):
+            v, f = _world_triangles(self.model, self.data, geoms)
+            scene = o3d.t.geometry.RaycastingScene()
+            if len(f):
+                scene.add_triangles(
+                    o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.uint32))
+                )
+            self._scenes[key] = scene
 
     def cast(
         self,
@@ -75,24 +104,57 @@ class RayCaster:
     ) -> np.ndarray:
         """Distances [m] along unit ``dirs`` (K, 3) from ``origin`` (3,), NaN where nothing.
         ``normals`` (K, 3), if given, receives the surface normals at the hits."""
-        n = len(dirs)
-        dist = np.zeros(n)
-        gid = np.zeros(n, np.int32)
-        mujoco.mj_multiRay(
-            self.model,
-            self.data,
-            np.asarray(origin, np.float64),
-            np.ascontiguousarray(dirs, np.float64).ravel(),
-            self.groups_scan if scan else self.groups_coll,
-            1,
-            -1,
-            gid,
-            dist,
-            None if normals is None else normals.reshape(-1),
-            n,
-            cutoff,
+        import open3d as o3d
+
+        dirs = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
+        rays = np.hstack([np.broadcast_to(np.asarray(origin, np.float64), dirs.shape), dirs])
+        ans = self._scenes["scan" if scan else "collision"].cast_rays(
+            o3d.core.Tensor(rays.astype(np.float32))
         )
-        return np.where(dist >= 0, dist, np.nan)
+        t = ans["t_hit"].numpy().astype(np.float64)
+        if normals is not None:
+            normals.reshape(-1, 3)[:] = ans["primitive_normals"].numpy()
+        return np.where(np.isfinite(t) & (t <= cutoff), t, np.nan)
+
+
+def _world_triangles(
+    model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """World vertices (V, 3) and triangles (T, 3) of the mesh and height-field geoms."""
+    verts, faces, n = [], [], 0
+    for g in geoms:
+        pos, mat = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
+        gtype = model.geom_type[g]
+        if gtype == mujoco.mjtGeom.mjGEOM_MESH:
+            m = model.geom_dataid[g]
+            v0, nv = model.mesh_vertadr[m], model.mesh_vertnum[m]
+            f0, nf = model.mesh_faceadr[m], model.mesh_facenum[m]
+            local = model.mesh_vert[v0 : v0 + nv].astype(np.float64)
+            tri = model.mesh_face[f0 : f0 + nf].astype(np.int64)
+        elif gtype == mujoco.mjtGeom.mjGEOM_HFIELD:
+            h = model.geom_dataid[g]
+            nrow, ncol = model.hfield_nrow[h], model.hfield_ncol[h]
+            sx, sy, sz, _ = model.hfield_size[h]
+            a = model.hfield_adr[h]
+            elev = model.hfield_data[a : a + nrow * ncol].reshape(nrow, ncol).astype(np.float64)
+            xs = np.linspace(-sx, sx, ncol)
+            ys = np.linspace(-sy, sy, nrow)
+            gx, gy = np.meshgrid(xs, ys)
+            local = np.column_stack([gx.ravel(), gy.ravel(), elev.ravel() * sz])
+            r, c = np.mgrid[0 : nrow - 1, 0 : ncol - 1]
+            i00 = (r * ncol + c).ravel()
+            i01, i10, i11 = i00 + 1, i00 + ncol, i00 + ncol + 1
+            tri = np.concatenate(
+                [np.column_stack([i00, i01, i11]), np.column_stack([i00, i11, i10])]
+            )
+        else:
+            continue
+        verts.append(local @ mat.T + pos)
+        faces.append(tri + n)
+        n += len(local)
+    if not faces:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    return np.concatenate(verts), np.concatenate(faces)
 
 
 def stations(graph: RouteGraph, spacing: float) -> list[tuple[np.ndarray, np.ndarray, int]]:
