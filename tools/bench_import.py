@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
 """Benchmark of the tunnel import: time and peak memory of each step, hull count and quality
-figures for the synthetic scenes and the real drift, then a cached re-import.
+figures for the synthetic scenes, the real drift and the real mine map, then a cached
+re-import.
 
-    .venv/bin/python tools/bench_import.py                 # all scenes (real one if present)
-    .venv/bin/python tools/bench_import.py intersection real
+    .venv/bin/python tools/bench_import.py                 # all scenes (real ones if present)
+    .venv/bin/python tools/bench_import.py intersection real mine
 
 Each scene is imported from scratch in a process of its own (fresh output folder, empty
 decomposition cache; peak memory is that process's resident size, children included), then
-imported again with the same bytes and parameters (served from the cache). Targets: under
-60 s end to end for the real drift on 2 cores, under 2 s for a cached re-import.
+imported again with the same bytes and parameters (served from the cache). Targets on 2
+cores: under 30 s end to end for the real drift, under 120 s and 4 GB peak for the mine map
+(about 270 m of drift up a 45 m ramp), under 2 s for a cached re-import.
 """
 
 from __future__ import annotations
@@ -28,12 +30,16 @@ from lhd_mujoco import paths
 from lhd_mujoco.tunnel import decompose, synth
 from lhd_mujoco.tunnel.pipeline import import_tunnel
 
-SCENES = ("straight", "intersection", "network", "real")
+SCENES = ("straight", "intersection", "network", "real", "mine")
+#: The real mine map (third-party data, read in place; see its README).
+MINE_MAP = paths.SHARED_DATA_DIR / "jinchuan_mine_map" / "21_all_25_all.pcd"
 
 
 def scan_for(name: str) -> Path | None:
     if name == "real":
         return paths.JINCHUAN_SCAN if paths.JINCHUAN_SCAN.is_file() else None
+    if name == "mine":
+        return MINE_MAP if MINE_MAP.is_file() else None
     scan = paths.SCANS_DIR / f"{name}.ply"
     if not synth.is_current(scan, name):
         t0 = time.perf_counter()
@@ -45,7 +51,8 @@ def scan_for(name: str) -> Path | None:
 def bench(name: str, work: Path) -> dict[str, object] | None:
     scan = scan_for(name)
     if scan is None:
-        print(f"{name}: skipped (no scan at {paths.JINCHUAN_SCAN})")
+        where = MINE_MAP if name == "mine" else paths.JINCHUAN_SCAN
+        print(f"{name}: skipped (no scan at {where})")
         return None
     decompose.CACHE_DIR = work / f"cache-{name}"
     out = work / name

@@ -318,11 +318,8 @@ class _RockDepth:
     the scanned surface, which is closed)."""
 
     def __init__(self, tunnel_xml: str | Path) -> None:
-        import open3d as o3d
-
-        mesh = o3d.io.read_triangle_mesh(str(Path(tunnel_xml).parent / "visual.obj"))
-        self.scene = o3d.t.geometry.RaycastingScene()
-        self.scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
+        # the radar geom's triangles as the compiled model places them (visual.obj)
+        self.scene = RayCaster(tunnel_xml)._scenes["scan"]
 
     def in_open_space(self, pts: np.ndarray, clearance: float) -> np.ndarray:
         """Whether each point (N, 3) lies in the open space (inside the closed scanned

@@ -509,7 +509,10 @@ def extract_skeleton(
             if (du == 1) == (dv == 1) or max(du, dv) < 3:
                 continue  # not a spur (an isolated drift keeps both ends)
             end, junc = (u, v) if du == 1 else (v, u)
-            depth = pix_len(d["pix"]) + dist_at(g.nodes[end]["rc"]) - dist_at(g.nodes[junc]["rc"])
+            # how far the end lies beyond the walls of the drift(s) it leaves (at a corner the
+            # junction's inscribed circle is wider than those drifts)
+            beside = min(dist_at(g.nodes[junc]["rc"]), _half_width(g, junc, k, dist, cell))
+            depth = pix_len(d["pix"]) + dist_at(g.nodes[end]["rc"]) - beside
             if depth < min_branch_length:
                 g.remove_edge(u, v, k)
                 g.remove_node(end)
@@ -602,6 +605,22 @@ def route_mask(domain: np.ndarray, cell: float, min_width: float) -> np.ndarray:
     return ndimage.binary_opening(domain, disk(0.5 * min_width / cell))
 
 
+def _half_width(g: nx.MultiGraph, junc: int, skip: int, dist: np.ndarray, cell: float) -> float:
+    """Median half width [m] of the drifts at junction ``junc`` other than edge ``skip``,
+    2-10 m from it (inf when there is none)."""
+    rc = g.nodes[junc]["rc"]
+    vals = []
+    for _, _, k, d in g.edges(junc, keys=True, data=True):
+        if k == skip:
+            continue
+        pix = d["pix"]
+        far = np.linalg.norm(pix - rc, axis=1) * cell
+        sel = pix[(far > 2.0) & (far < 10.0)].round().astype(int)
+        vals.append(dist[sel[:, 0], sel[:, 1]])
+    vals = np.concatenate(vals) if vals else np.zeros(0)
+    return float(np.median(vals)) if len(vals) else float("inf")
+
+
 def _contract(g: nx.MultiGraph, u: int, v: int, k: int) -> None:
     """Merge junction ``v`` into ``u`` (the edge between them disappears) at their midpoint."""
     g.nodes[u]["rc"] = 0.5 * (g.nodes[u]["rc"] + g.nodes[v]["rc"])
@@ -636,8 +655,16 @@ def _merge_degree_two(g: nx.MultiGraph) -> bool:
     return changed
 
 
+#: Smoothing window [m] of the centre lines away from their nodes: a drift's axis, not the
+#: plan shape's medial axis (which bends into every refuge bay beside the drift and would
+#: swing a loader's rear frame into the wall).
+DRIFT_SMOOTH = 8.0
+
+
 def _smooth_resample(xy: np.ndarray, smooth: float, spacing: float) -> np.ndarray:
-    """Smooth a plan polyline (ends fixed) and resample it every ``spacing`` [m]."""
+    """Smooth a plan polyline (ends fixed) and resample it every ``spacing`` [m]: over
+    ``smooth`` [m] near its ends (junction corners and dead ends keep their place), blending
+    into ``DRIFT_SMOOTH`` [m] more than that from either end."""
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
     keep = np.r_[True, seg > 1e-9]
     xy = xy[keep]
@@ -648,20 +675,32 @@ def _smooth_resample(xy: np.ndarray, smooth: float, spacing: float) -> np.ndarra
     t = np.arange(0.0, s[-1] + 1e-9, step)
     t[-1] = s[-1]
     dense = np.column_stack([np.interp(t, s, xy[:, i]) for i in (0, 1)])
-    sigma = smooth / step / 2.0
-    if sigma > 0.5 and len(dense) > 4:
-        pad = int(min(3 * sigma, len(dense) - 1))
-        # reflect about the fixed ends so they stay put and the tangent is kept
-        head = 2 * dense[0] - dense[1 : pad + 1][::-1]
-        tail = 2 * dense[-1] - dense[-pad - 1 : -1][::-1]
-        ext = np.vstack([head, dense, tail])
-        sm = ndimage.gaussian_filter1d(ext, sigma, axis=0, mode="nearest")[pad : pad + len(dense)]
-        sm[0], sm[-1] = dense[0], dense[-1]
-        dense = sm
+    near = _gauss_fixed_ends(dense, smooth / step / 2.0)
+    long = max(smooth, DRIFT_SMOOTH)
+    if long > smooth and t[-1] > 2 * long:
+        far = _gauss_fixed_ends(dense, long / step / 2.0)
+        w = np.clip((np.minimum(t, t[-1] - t) - smooth) / long, 0.0, 1.0)[:, None]
+        dense = (1.0 - w) * near + w * far
+    else:
+        dense = near
     s2 = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
     n = max(math.ceil(s2[-1] / spacing), 1)
     t2 = np.linspace(0.0, s2[-1], n + 1)
     return np.column_stack([np.interp(t2, s2, dense[:, i]) for i in (0, 1)])
+
+
+def _gauss_fixed_ends(dense: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing (``sigma`` in samples) of a dense polyline, its ends fixed."""
+    if not (sigma > 0.5 and len(dense) > 4):
+        return dense
+    pad = int(min(3 * sigma, len(dense) - 1))
+    # reflect about the fixed ends so they stay put and the tangent is kept
+    head = 2 * dense[0] - dense[1 : pad + 1][::-1]
+    tail = 2 * dense[-1] - dense[-pad - 1 : -1][::-1]
+    ext = np.vstack([head, dense, tail])
+    sm = ndimage.gaussian_filter1d(ext, sigma, axis=0, mode="nearest")[pad : pad + len(dense)]
+    sm[0], sm[-1] = dense[0], dense[-1]
+    return sm
 
 
 def build_graph(
