@@ -41,7 +41,7 @@ from lhd_mujoco.tunnel.params import DecomposeParams
 #: Decomposition cache (one ``.npz`` per surface + parameters); override with LHD_CACHE_DIR.
 CACHE_DIR = paths.CACHE_DIR / "tunnel"
 #: Bump when the hulls produced for the same input change.
-DECOMPOSE_VERSION = 5
+DECOMPOSE_VERSION = 6
 
 
 @dataclasses.dataclass
@@ -125,7 +125,10 @@ def _init_worker(shell: _Shell) -> None:
 def _leaf_hulls(tri: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float]]:
     assert _WORKER is not None
     out = []
-    for data in _WORKER.split(tri, 0):
+    leaves = _WORKER.split(tri, 0)
+    if _WORKER.p.merge:
+        leaves = _WORKER.merge(leaves)
+    for _, data in leaves:
         ch = _convex_hull(data[2])
         hull = _as_hull(ch, data[2])
         out.append((hull.vertices, hull.faces, _intrusion(ch, data[0], data[1])))
@@ -281,36 +284,78 @@ class _Shell:
         pn = np.concatenate([self.s.normals[verts], self.tri_normal[tri], self.s.normals[near]])
         return probe, pn, pts
 
-    def split(self, tri: np.ndarray, depth: int, data: tuple | None = None) -> list[tuple]:
-        """Leaf patches of ``tri`` within tolerance, as (probe, normals, hull points). A patch
-        beyond tolerance is halved across the one of its two major axes whose halves come out
-        best."""
+    def merge(self, leaves: list[tuple]) -> list[tuple]:
+        """Neighbouring leaves of one patch joined where their joint hull still keeps to the
+        tolerance (halving in the middle cuts more than a patch's one concave spot needs):
+        greedy, the pair whose hull stands proud least first."""
+        tris = [t for t, _ in leaves]
+        datas = [d for _, d in leaves]
+        verts = [set(np.unique(self.s.triangles[t]).tolist()) for t in tris]
+        tried: dict[tuple[int, int], tuple | None] = {}  # joint hulls, None: too proud
+        ids = list(range(len(tris)))
+        next_id = len(tris)
+        while len(tris) > 1:
+            best = None
+            for i in range(len(tris)):
+                for j in range(i + 1, len(tris)):
+                    key = (ids[i], ids[j])
+                    if key not in tried:
+                        if verts[i].isdisjoint(verts[j]):
+                            tried[key] = None
+                            continue
+                        tri = np.concatenate([tris[i], tris[j]])
+                        data = self.points(tri)
+                        err = _intrusion(_convex_hull(data[2]), data[0], data[1])
+                        ok = err <= self.tol_tri[tri].min() / 2
+                        tried[key] = (err, tri, data) if ok else None
+                    got = tried[key]
+                    if got is not None and (best is None or got[0] < best[0]):
+                        best = (got[0], i, j, got[1], got[2])
+            if best is None:
+                break
+            _, i, j, tri, data = best
+            tris[i], datas[i], verts[i], ids[i] = tri, data, verts[i] | verts[j], next_id
+            next_id += 1
+            del tris[j], datas[j], verts[j], ids[j]
+        return list(zip(tris, datas, strict=True))
+
+    def split(
+        self, tri: np.ndarray, depth: int, data: tuple | None = None, err: float | None = None
+    ) -> list[tuple]:
+        """Leaf patches of ``tri`` within tolerance, as (triangles, (probe, normals, hull
+        points)). A patch beyond tolerance is halved across its major axis (without
+        ``merge``: across the one of its two major axes whose halves come out best).
+        ``err``: the patch's intrusion when already known."""
         data = data or self.points(tri)
         if len(tri) <= 2 or depth >= self.p.max_depth:
-            return [data]
-        if _intrusion(_convex_hull(data[2]), data[0], data[1]) <= self.tol_tri[tri].min() / 2:
-            return [data]
+            return [(tri, data)]
+        if err is None:
+            err = _intrusion(_convex_hull(data[2]), data[0], data[1])
+        if err <= self.tol_tri[tri].min() / 2:
+            return [(tri, data)]
         c = self.centroid[tri]
         d = c - c.mean(axis=0)
         _, vec = np.linalg.eigh(d.T @ d)
         best = None
-        for axis in (vec[:, -1], vec[:, -2]):
+        # with merging after, the first axis will do (what it cuts too much is joined again)
+        axes = (vec[:, -1],) if self.p.merge else (vec[:, -1], vec[:, -2])
+        for axis in axes:
             proj = d @ axis
             half = proj <= np.median(proj)
             if half.all() or not half.any():
                 continue
             parts = [p for part in (tri[half], tri[~half]) for p in self._components(part)]
             datas = [self.points(p) for p in parts]
-            err = max(_intrusion(_convex_hull(x[2]), x[0], x[1]) for x in datas)
-            if best is None or err < best[0]:
-                best = (err, parts, datas)
+            errs = [_intrusion(_convex_hull(x[2]), x[0], x[1]) for x in datas]
+            if best is None or max(errs) < best[0]:
+                best = (max(errs), parts, datas, errs)
         if best is None:
             half = np.arange(len(tri)) < len(tri) // 2
             parts = [tri[half], tri[~half]]
-            best = (0.0, parts, [self.points(p) for p in parts])
+            best = (0.0, parts, [self.points(p) for p in parts], [None, None])
         out = []
-        for part, pdata in zip(best[1], best[2], strict=True):
-            out.extend(self.split(part, depth + 1, pdata))
+        for part, pdata, perr in zip(best[1], best[2], best[3], strict=True):
+            out.extend(self.split(part, depth + 1, pdata, perr))
         return out
 
 

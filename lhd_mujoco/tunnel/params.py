@@ -184,6 +184,9 @@ class DecomposeParams:
     """Walls reach this far [m] below the drivable floor: no gap at the wall foot."""
     max_depth: int = 10
     """Most halvings of one patch."""
+    merge: bool = True
+    """Join neighbouring pieces of a halved patch again where their joint hull keeps to the
+    tolerance (fewer, larger hulls; the simulation's cost grows with the hull count)."""
     coacd_threshold: float = 0.2
     """CoACD concavity threshold (relative to the slab's size), ``method = "coacd"`` only.
     CoACD's default 0.05 cuts a thin 3 m slab into ~100 hulls in up to 90 s."""

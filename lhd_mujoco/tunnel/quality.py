@@ -93,6 +93,7 @@ class RayCaster:
                     o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.uint32))
                 )
             self._scenes[key] = scene
+        del self.data  # the model stays (small next to its meshes' triangles in the scenes)
 
     def cast(
         self,
