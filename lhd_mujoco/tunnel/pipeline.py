@@ -345,6 +345,7 @@ def _run(
         figures["clearance"] = _quality.clearance(
             out / "tunnel.xml", graph, floor.height_at, params.quality
         )
+        _quality._CASTER[0] = None  # the shared ray caster's scenes are freed
         real = flat[: len(flat) - flat_counts["floor_points_added"]]  # not the new floor
         figures["surface_to_scan"] = _surface_to_scan(radar, real, floor)
         info["passed"] = all(figures[k]["pass"] for k in ("fidelity", "leaks", "clearance"))
