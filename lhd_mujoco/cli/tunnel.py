@@ -56,6 +56,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         metavar="SECTION.KEY=VALUE",
         help="override one parameter, e.g. --set decompose.tolerance=0.06 (repeatable)",
     )
+    imp.add_argument(
+        "--up",
+        choices=("x", "y", "z"),
+        default=None,
+        help="the scan's axis that points up (default z; the scan is turned to z up)",
+    )
     imp.add_argument("--tolerance", type=float, default=None, help="hull tolerance [m]")
     imp.add_argument("--voxel", type=float, default=None, help="surface grid cell [m]")
     imp.add_argument(
@@ -117,6 +123,8 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
                 put(section, key, value)
     if args.units is not None:
         put("load", "units", args.units)
+    if args.up is not None:
+        put("load", "up_axis", args.up)
     if args.tolerance is not None:
         put("decompose", "tolerance", args.tolerance)
     if args.voxel is not None:
@@ -186,6 +194,14 @@ def summary(manifest: dict[str, Any], out_dir: Path, cached: bool = False) -> st
         )
     if not clear.get("vehicles"):
         lines.append(f"  clearance: {clear.get('note', 'not checked')}")
+    clutter = manifest.get("floor", {}).get("clutter", [])
+    if clutter:
+        tall = max(clutter, key=lambda c: c["height"])
+        lines.append(
+            f"  floor clutter left standing (not flattened): {len(clutter)}, the largest "
+            f"{clutter[0]['area_m2']} m^2 at {tuple(clutter[0]['xyz'])}, the tallest "
+            f"{tall['height']} m at {tuple(tall['xyz'])} (manifest floor.clutter)"
+        )
     return "\n".join(lines)
 
 

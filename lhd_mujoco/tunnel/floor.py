@@ -67,6 +67,8 @@ class FloorModel:
 
 def _cell_percentile(raster: Raster, pts: np.ndarray, q: float) -> np.ndarray:
     """Per-cell ``q`` quantile (0..1) of z (NaN in empty cells)."""
+    if len(pts) == 0:
+        return np.full(raster.shape, np.nan)
     iy, ix = raster.index(pts)
     key = iy * raster.shape[1] + ix
     order = np.lexsort((pts[:, 2], key))
@@ -77,6 +79,13 @@ def _cell_percentile(raster: Raster, pts: np.ndarray, q: float) -> np.ndarray:
     out = np.full(raster.size, np.nan)
     out[key_s[starts]] = z_s[pick]
     return out.reshape(raster.shape)
+
+
+def _closing(mask: np.ndarray, radius_cells: float) -> np.ndarray:
+    """Binary closing by a disk that treats the raster's border as open (no erosion there)."""
+    r = int(np.ceil(radius_cells)) + 1
+    big = ndimage.binary_closing(np.pad(mask, r), disk(radius_cells), border_value=0)
+    return big[r:-r, r:-r]
 
 
 def _nan_median_filter(values: np.ndarray, size: int) -> np.ndarray:
@@ -119,10 +128,16 @@ def estimate_floor(
     cells_per_m = 1.0 / params.cell
     floor_sup = raster.count(xy[(h > -0.2) & (h < 0.3)]) > 0
     roof_sup = raster.count(xy[h > params.min_roof_height]) > 0
-    close = disk(1.0 * cells_per_m)
-    roof_c = ndimage.binary_fill_holes(ndimage.binary_closing(roof_sup, close, border_value=0))
-    floor_c = ndimage.binary_fill_holes(ndimage.binary_closing(floor_sup, close, border_value=0))
-    domain = roof_c & floor_c
+    # scan shadows (floor behind parked equipment, the handheld scanner's blind zone where a
+    # walk started, a sparse map's gaps) are bridged up to the walls, which bound both the
+    # floor and the roof; holes up to max_hole_area are filled (larger ones are pillars
+    # between drifts)
+    wall_sup = raster.count(xy[(h > params.wall_band[0]) & (h < params.wall_band[1])]) > 0
+    bridge = max(params.shadow_bridge, 1.0) * cells_per_m
+    holes = int(params.max_hole_area / params.cell**2)
+    roof_c = fill_small_holes(_closing(roof_sup | wall_sup, bridge), holes)
+    floor_c = fill_small_holes(_closing(floor_sup | wall_sup, bridge), holes)
+    domain = fill_small_holes(roof_c & floor_c, holes)
 
     # clutter: small clusters standing free inside the open space at machine height (the
     # scanner's operator seen at every scan, dust, people), then specks too small to matter
@@ -178,6 +193,102 @@ def estimate_floor(
     roof = fill_nearest(roof, np.isfinite(roof) & (roof > params.min_roof_height))
     roof = np.minimum(roof + 0.3, top)
     return FloorModel(raster, height, free, domain, top, clear, clutter, roof, walls)
+
+
+def standing_clutter(
+    points: np.ndarray, floor: FloorModel, params: FloorParams, limit: int = 50
+) -> list[dict[str, object]]:
+    """Things standing on the drifts' floor that the flattening leaves (taller than
+    ``max_debris_height``: parked equipment, a refuge chamber, a barrier, stacked material):
+    the machine-height obstacles at least ``edge_margin`` + 0.5 m inside the open columns'
+    edge, away from the walls, that do not reach the roof (rock corners). One dict each,
+    largest first (at most ``limit``): ``xyz`` (plan centre, floor height there) [m],
+    ``height`` above the floor [m], ``area_m2``."""
+    r = floor.raster
+    inner = ndimage.binary_erosion(
+        floor.domain, disk((params.edge_margin + 0.5) / r.cell), border_value=0
+    )
+    label, n = ndimage.label(floor.walls & inner, structure=np.ones((3, 3)))
+    if n == 0:
+        return []
+    area = np.bincount(label.ravel(), minlength=n + 1) * r.cell**2
+    h = points[:, 2] - floor.height_at(points[:, :2])
+    iy, ix = r.index(points)
+    lab = np.where(r.inside(points), label[iy, ix], 0)
+    # height: from the floor up through the points without a gap of 0.5 m (the roof above
+    # does not count)
+    standing = np.flatnonzero((lab > 0) & (h > params.wall_band[0]) & ~floor.clutter)
+    order = standing[np.lexsort((h[standing], lab[standing]))]
+    top = np.zeros(n + 1)
+    for run in np.split(order, np.flatnonzero(np.diff(lab[order])) + 1):
+        if not len(run):
+            continue
+        hs = h[run]
+        gap = np.flatnonzero(np.diff(hs) > 0.5)
+        top[lab[run[0]]] = hs[gap[0]] if len(gap) else hs[-1]
+    out = []
+    ys, xs = np.nonzero(label)
+    cx = np.bincount(label[ys, xs], weights=r.xy(ys, xs)[:, 0], minlength=n + 1)
+    cy = np.bincount(label[ys, xs], weights=r.xy(ys, xs)[:, 1], minlength=n + 1)
+    cells = np.bincount(label[ys, xs], minlength=n + 1)
+    roof = np.bincount(label[ys, xs], weights=floor.roof[ys, xs], minlength=n + 1)
+    roof /= np.maximum(cells, 1)
+    for k in np.argsort(-area[1:]) + 1:
+        if area[k] < params.min_obstacle_area or top[k] <= params.max_debris_height:
+            continue
+        if top[k] > 0.85 * roof[k]:
+            continue  # rock up to the roof: a wall's corner or a pillar, not clutter
+        xy = np.array([cx[k] / cells[k], cy[k] / cells[k]])
+        z = float(floor.height_at(xy[None, :])[0])
+        out.append(
+            {
+                "xyz": [round(float(xy[0]), 2), round(float(xy[1]), 2), round(z, 2)],
+                "height": round(float(top[k]), 2),
+                "area_m2": round(float(area[k]), 2),
+            }
+        )
+        if len(out) >= limit:
+            break
+    return out
+
+
+def up_axis_hint(
+    points: np.ndarray, normals: np.ndarray, params: FloorParams, up_axis: str = "z"
+) -> str:
+    """Why a cloud with ``up_axis`` up did not look like a tunnel, for the user: which
+    other axis of the scan would give a floor under a roof (the scan's x, y, z), or that
+    none does. ``points`` and ``normals`` are in the world frame the import used."""
+    from lhd_mujoco.tunnel.params import UP_AXES
+
+    # world columns of the scan's own axes: scan axis a is world column UP_AXES[up].index(a)
+    order = UP_AXES[up_axis]
+    scan_cols = {a: order.index("xyz".index(a)) for a in "xyz"}
+    spans = np.percentile(points, 99, axis=0) - np.percentile(points, 1, axis=0)
+    found = []
+    for axis in "xyz":
+        if axis == up_axis:
+            continue
+        up = scan_cols[axis]
+        rest = [c for c in range(3) if c != up]
+        cols = [*rest, up]
+        try:
+            fm = estimate_floor(points[:, cols], normals[:, cols], params)
+        except TunnelImportError:
+            continue
+        found.append((fm.area, axis, fm.clear_height))
+    span = ", ".join(f"{a} {spans[scan_cols[a]]:.1f} m" for a in "xyz")
+    head = f"with the scan's {up_axis} axis up no floor lies under a roof (the scan spans {span})"
+    if not found:
+        return (
+            f"{head}, and neither does it with another axis up: the cloud is no tunnel scan "
+            "the importer can read (a drift needs a floor with a roof above it)"
+        )
+    found.sort(reverse=True)
+    options = " or ".join(
+        f"its {a} axis up ({area:.0f} m^2 of floor, {h:.1f} m to the roof): --up {a}"
+        for area, a, h in found
+    )
+    return f"{head}; it looks like a tunnel with {options} (load.up_axis)"
 
 
 def flatten(

@@ -24,6 +24,9 @@ from lhd_mujoco.tunnel.errors import TunnelImportError
 
 #: Scale factor to metres of each accepted ``--units`` value.
 UNIT_SCALES: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+#: Column order that turns a scan with the named axis up into the world frame (z up); each
+#: is a rotation (a cyclic permutation), so the scan is not mirrored.
+UP_AXES: dict[str, tuple[int, int, int]] = {"x": (1, 2, 0), "y": (2, 0, 1), "z": (0, 1, 2)}
 #: Where the named presets live (``--preset NAME`` reads ``configs/tunnels/NAME.toml``).
 PRESETS_DIR = CONFIGS_DIR / "tunnels"
 
@@ -34,6 +37,9 @@ class LoadParams:
 
     units: str = "m"
     """Units of the scan's coordinates: ``m``, ``cm`` or ``mm``."""
+    up_axis: str = "z"
+    """The scan's axis that points up (``x``, ``y`` or ``z``): the scan is turned so that it
+    becomes the world's z (x up: world = (y, z, x); y up: world = (z, x, y))."""
     min_points: int = 2000
     """Fewest finite points a scan must have."""
     max_nonfinite_fraction: float = 0.05
@@ -110,6 +116,12 @@ class FloorParams:
     """Real floor points within this distance [m] of a wall are kept (the wall foot)."""
     min_area: float = 15.0
     """Smallest drivable area [m^2] of a tunnel, and of a disconnected piece kept."""
+    max_hole_area: float = 40.0
+    """Holes in the scanned floor or roof up to this area [m^2] are filled (under parked
+    equipment, scan shadows); larger ones are pillars between drifts (a ring of drifts)."""
+    shadow_bridge: float = 2.0
+    """Radius [m] of the closing that bridges holes in the scanned floor and roof (scan
+    shadows behind parked equipment, a sparse map's gaps): gaps up to twice this wide."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,6 +170,10 @@ class DecomposeParams:
     tolerance: float = 0.08
     """Hulls follow the surface within +-half this [m] (half proud, half behind) near the
     drivable centre lines."""
+    behind: float = 0.25
+    """Where a hull's inner face lies, as a fraction of the tolerance behind the scanned
+    surface (0.5: the band +-tolerance/2 is centred; less: rays that graze a wall meet the
+    hull where they meet the wall, at the cost of more splits)."""
     near: float = 8.0
     """Distance [m] in plan from a drivable centre line within which ``tolerance`` holds."""
     far_tolerance: float = 0.25
@@ -168,6 +184,9 @@ class DecomposeParams:
     """Walls reach this far [m] below the drivable floor: no gap at the wall foot."""
     max_depth: int = 10
     """Most halvings of one patch."""
+    merge: bool = True
+    """Join neighbouring pieces of a halved patch again where their joint hull keeps to the
+    tolerance (fewer, larger hulls; the simulation's cost grows with the hull count)."""
     coacd_threshold: float = 0.2
     """CoACD concavity threshold (relative to the slab's size), ``method = "coacd"`` only.
     CoACD's default 0.05 cuts a thin 3 m slab into ~100 hulls in up to 90 s."""
@@ -202,6 +221,13 @@ class TopologyParams:
     """Height above the floor [m] at which drift widths are measured wall to wall."""
     merge_junctions: float = 3.0
     """Junction nodes closer than this [m] are one junction."""
+    min_width: float = 2.6
+    """Narrowest drift [m] the route graph follows (the 14-t loader's width). The graph follows
+    the tunnel's open columns, so clutter standing in a drift (parked equipment, pipes, the
+    scanner's operator) and scan shadows do not cut a drift out of the network."""
+    end_clearance: float = 2.5
+    """A dead end is carried on along its drift until the face (or the scan's end) is this
+    close ahead [m] (a thinned wide drift stops about its half width short of it)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -307,6 +333,10 @@ class ImportParams:
         if self.load.units not in UNIT_SCALES:
             raise TunnelImportError(
                 "parameters", f"unknown units {self.load.units!r} (use {', '.join(UNIT_SCALES)})"
+            )
+        if self.load.up_axis not in UP_AXES:
+            raise TunnelImportError(
+                "parameters", f"unknown load.up_axis {self.load.up_axis!r} (use x, y or z)"
             )
         if self.decompose.method not in ("shell", "coacd"):
             raise TunnelImportError(

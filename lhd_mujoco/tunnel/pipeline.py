@@ -41,7 +41,7 @@ from lhd_mujoco.tunnel.params import ImportParams
 MANIFEST_FORMAT = "lhd_mujoco.tunnel_manifest"
 MANIFEST_VERSION = 1
 #: Bump when the import's output for the same input and parameters changes.
-PIPELINE_VERSION = 4
+PIPELINE_VERSION = 5
 
 
 @dataclasses.dataclass
@@ -287,12 +287,20 @@ def _run(
         normals = _pc.estimate_normals(pts, params.clean.normal_radius, params.clean.normal_max_nn)
         info["points"] = len(pts)
     with steps.step("floor") as info:
-        floor = _floor.estimate_floor(pts, normals, params.floor, path)
+        try:
+            floor = _floor.estimate_floor(pts, normals, params.floor, path)
+        except TunnelImportError as err:
+            if "--units" in err.problem:
+                raise
+            hint = _floor.up_axis_hint(pts, normals, params.floor, params.load.up_axis)
+            raise TunnelImportError(err.path, f"{err.problem}; {hint}") from None
         flat, flat_counts = _floor.flatten(pts, floor, params.floor)
         flat_normals = _pc.estimate_normals(
             flat, params.clean.normal_radius, params.clean.normal_max_nn
         )
         info["footprint_m2"] = round(floor.area, 1)
+        clutter = _floor.standing_clutter(pts, floor, params.floor)
+        info["clutter_left"] = len(clutter)
     with steps.step("surface") as info:
         volume, flat_normals = _mesh.build_volume(flat, flat_normals, floor, params.surface, path)
         field = _mesh.smoothed_field(volume, params.surface.fill, params.surface.inset)
@@ -301,7 +309,7 @@ def _run(
     with steps.step("topology") as info:
         tp = params.topology
         skeleton = _topology.extract_skeleton(
-            floor.footprint,
+            _topology.route_mask(floor.domain, floor.raster.cell, tp.min_width),
             floor.raster,
             tp.opening,
             tp.min_branch_length,
@@ -309,6 +317,7 @@ def _run(
             tp.smooth,
             tp.spacing,
             path,
+            end_clearance=tp.end_clearance,
         )
         widths = _WidthGauge(radar, tp.width_height)
         graph = _topology.build_graph(
@@ -336,6 +345,7 @@ def _run(
         figures["clearance"] = _quality.clearance(
             out / "tunnel.xml", graph, floor.height_at, params.quality
         )
+        _quality._CASTER[0] = None  # the shared ray caster's scenes are freed
         real = flat[: len(flat) - flat_counts["floor_points_added"]]  # not the new floor
         figures["surface_to_scan"] = _surface_to_scan(radar, real, floor)
         info["passed"] = all(figures[k]["pass"] for k in ("fidelity", "leaks", "clearance"))
@@ -355,8 +365,10 @@ def _run(
             "nonfinite_dropped": sc.n_nonfinite,
         },
         "frame": {
-            "description": "world = scale * scan + offset; metres, z up",
+            "description": "world = scale * scan + offset; metres, z up (scan columns "
+            "reordered so that the scan's up axis is z)",
             "units": params.load.units,
+            "up_axis": params.load.up_axis,
             "scale": sc.scale,
             "offset": sc.offset.tolist(),
         },
@@ -375,6 +387,10 @@ def _run(
         "floor": {
             "footprint_m2": round(floor.area, 2),
             "clear_height_m": round(floor.clear_height, 3),
+            "clutter": clutter,
+            "clutter_note": "things standing on the drifts' floor taller than "
+            "floor.max_debris_height that the flattening leaves (obstacles): plan centre and "
+            "floor height (xyz, m), height above the floor (m), plan area (m^2), largest first",
             "height_range_m": [
                 round(float(floor.height[floor.domain].min()), 3),
                 round(float(floor.height[floor.domain].max()), 3),
