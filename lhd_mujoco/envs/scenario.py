@@ -18,12 +18,12 @@ import numpy as np
 
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg, PointRef, ScenarioCfg, from_dict, load_toml
-from lhd_mujoco.control.pursuit import PolylinePath
 from lhd_mujoco.machine.envelope import import_params
 from lhd_mujoco.machine.scene import Pose, TunnelSource
 from lhd_mujoco.tunnel import procedural
 from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
 from lhd_mujoco.tunnel.topology import RouteGraph
+from lhd_mujoco.util.polyline import Polyline
 
 
 def scenario_config(name_or_path: str) -> ScenarioCfg:
@@ -47,7 +47,7 @@ class Scenario:
     start_yaw: float  # [rad]
     goal: np.ndarray  # (3,) [m]
     mid: np.ndarray | None  # (3,) [m]
-    route: PolylinePath | None  # centre line start -> (mid ->) goal, if the tunnel has one
+    route: Polyline | None  # centre line start -> (mid ->) goal, if the tunnel has one
     route_nodes: np.ndarray  # (K, 2) route-graph nodes along the route (junctions, ends) [m]
     junctions: np.ndarray  # (J, 2) intersections of the tunnel [m]
 
@@ -94,16 +94,16 @@ def _resolve_procedural(cfg: ScenarioCfg, name: str) -> Scenario:
     goal = _xy_point(cfg.goal, "goal")
     mid = _xy_point(cfg.mid, "mid") if cfg.mid is not None else None
     line = procedural.route_xy(tunnel)
-    route = PolylinePath(line[int(np.argmin(np.linalg.norm(line - start[:2], axis=1))) :])
+    route = Polyline(line[int(np.argmin(np.linalg.norm(line - start[:2], axis=1))) :])
     yaw = math.radians(cfg.start.yaw) if cfg.start.yaw is not None else _heading(route, 0.0)
     junctions = np.array([tunnel.junction]) if tunnel.junction else np.zeros((0, 2))
     nodes = np.vstack([junctions, route.points[-1:]]) if len(junctions) else route.points[-1:]
     return Scenario(cfg, tunnel, start, yaw, goal, mid, route, nodes, junctions)
 
 
-def _heading(route: PolylinePath, s: float, baseline: float = 4.0) -> float:
+def _heading(route: Polyline, s: float, baseline: float = 4.0) -> float:
     """Direction of the route at ``s`` over ``baseline`` metres (scanned centre lines wiggle)."""
-    a, b = route.point_at(s), route.point_at(s + baseline)
+    a, b = route.position(s), route.position(s + baseline)
     return math.atan2(b[1] - a[1], b[0] - a[0])
 
 
@@ -188,7 +188,7 @@ def _resolve_imported(cfg: ScenarioCfg, folder: Path) -> Scenario:
         poly, nodes = _route_between(graph, a, b)
         pieces.append(poly[:, :2])
         node_ids += nodes
-    route = PolylinePath(np.vstack(pieces))
+    route = Polyline(np.vstack(pieces))
     yaw = math.radians(cfg.start.yaw) if cfg.start.yaw is not None else _heading(route, 0.0)
     node_xy = [_node_xyz(graph, n)[:2] for n in node_ids] + [goal[:2]]
     junctions = np.array([_node_xyz(graph, n)[:2] for n in graph.junctions()]).reshape(-1, 2)

@@ -15,11 +15,12 @@ import mujoco
 import numpy as np
 
 from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg
-from lhd_mujoco.control.pursuit import PolylinePath, PurePursuit
+from lhd_mujoco.control.pursuit import PurePursuit
 from lhd_mujoco.machine.drive import Drive, DriveCommand
 from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state, zbar_loop_violation
 from lhd_mujoco.machine.radar import Radar
 from lhd_mujoco.machine.scene import ContactClassifier, Pose, TunnelSource, build_scene
+from lhd_mujoco.util.polyline import Polyline
 
 
 @dataclasses.dataclass
@@ -78,8 +79,8 @@ def drive_route(
     """Drive along ``route_xy`` (N, 2) [m] from its first point, at up to ``speed`` [m/s]."""
     lhd = lhd or LhdCfg()
     radar_cfg = radar_cfg or RadarCfg()
-    route = PolylinePath(route_xy)
-    start, ahead = route.point_at(0.0), route.point_at(1.0)
+    route = Polyline(route_xy)
+    start, ahead = route.position(0.0), route.position(1.0)
     yaw = math.atan2(ahead[1] - start[1], ahead[0] - start[0])
     hinge = start - lhd.front_axle_to_joint * np.array([math.cos(yaw), math.sin(yaw)])
     model = build_scene(

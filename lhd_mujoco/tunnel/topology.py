@@ -37,6 +37,7 @@ from scipy import ndimage
 
 from lhd_mujoco.tunnel.errors import TunnelImportError
 from lhd_mujoco.tunnel.grid import Raster, disk, fill_small_holes, remove_small
+from lhd_mujoco.util.polyline import Polyline
 
 ROUTE_FORMAT = "lhd_mujoco.route_graph"
 ROUTE_VERSION = 1
@@ -79,8 +80,9 @@ class Edge:
         return float(np.linalg.norm(np.diff(self.polyline, axis=0), axis=1).sum())
 
 
-class Route:
-    """A path through the graph: one polyline with its distances, nodes and widths."""
+class Route(Polyline):
+    """A path through the graph: one floor-level polyline (N, 3) with its distances, nodes and
+    widths (one per point)."""
 
     def __init__(
         self,
@@ -89,22 +91,11 @@ class Route:
         nodes: Sequence[int],
         node_distances: Sequence[float],
     ) -> None:
-        self.polyline = np.asarray(polyline, dtype=np.float64)
+        super().__init__(polyline)
+        self.polyline = self.points
         self.widths = np.asarray(widths, dtype=np.float64)
         self.nodes = list(nodes)
         self.node_distances = [float(d) for d in node_distances]
-        seg = np.linalg.norm(np.diff(self.polyline[:, :2], axis=0), axis=1)
-        self._s = np.concatenate([[0.0], np.cumsum(seg)])
-
-    @property
-    def length(self) -> float:
-        """Plan length of the route [m]."""
-        return float(self._s[-1])
-
-    @property
-    def s(self) -> np.ndarray:
-        """Distance along the route of each polyline point [m]."""
-        return self._s.copy()
 
     def _clamp(self, s: float) -> float:
         if s < 0:
@@ -115,33 +106,11 @@ class Route:
         """Floor-level centre-line point (3,) [m] and heading [rad] at distance ``s`` [m]
         along the route (negative ``s`` counts back from the end; clamped to the route)."""
         s = self._clamp(s)
-        p = np.array([np.interp(s, self._s, self.polyline[:, i]) for i in range(3)])
-        return p, self.heading_at(s)
-
-    def heading_at(self, s: float) -> float:
-        """Direction of travel [rad] (atan2 in the plan) at distance ``s`` [m], over +-1 m."""
-        s = self._clamp(s)
-        a = np.array([np.interp(max(s - 1.0, 0.0), self._s, self.polyline[:, i]) for i in (0, 1)])
-        b = np.array(
-            [np.interp(min(s + 1.0, self.length), self._s, self.polyline[:, i]) for i in (0, 1)]
-        )
-        d = b - a
-        return float(math.atan2(d[1], d[0]))
+        return self.position(s), self.heading_at(s)
 
     def width_at(self, s: float) -> float:
         """Wall-to-wall width [m] at distance ``s`` [m]."""
         return float(np.interp(self._clamp(s), self._s, self.widths))
-
-    def project(self, xy: Sequence[float]) -> float:
-        """Distance along the route [m] of the route point closest to plan point ``xy``."""
-        q = np.asarray(xy, dtype=np.float64)[:2]
-        a, b = self.polyline[:-1, :2], self.polyline[1:, :2]
-        d = b - a
-        den = np.maximum((d * d).sum(axis=1), 1e-12)
-        t = np.clip(((q - a) * d).sum(axis=1) / den, 0.0, 1.0)
-        dist = np.linalg.norm(a + t[:, None] * d - q, axis=1)
-        i = int(np.argmin(dist))
-        return float(self._s[i] + t[i] * np.sqrt(den[i]))
 
     def drivable_xy(self, radius: float = 7.0, spacing: float = 0.25) -> np.ndarray:
         """The route as a plan path (N, 2) [m] a loader can follow: at each junction the
@@ -167,11 +136,6 @@ class Route:
             xy = np.vstack([xy[before], arc, xy[after]])
             s = np.concatenate([s[before], np.linspace(sj - d, sj + d, n), s[after]])
         return xy
-
-    def sample(self, spacing: float) -> np.ndarray:
-        """Distances [m] from 0 to the length, every ``spacing`` [m] (both ends included)."""
-        n = max(math.ceil(self.length / spacing), 1)
-        return np.linspace(0.0, self.length, n + 1)
 
 
 class RouteGraph:
