@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -197,7 +198,26 @@ def write_report(
         "(CSV, TensorBoard, policy). Intervals are 95 % t intervals across seeds.\n"
     )
 
-    # --- 1. hidden-layer sweep ---------------------------------------------------------------
+    for section in (_hidden_layer_sweep, _turning, _robustness):
+        section(add, plan, results, rows_of, figs, out, plt)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "results.md"
+    tmp = out / ".results.md.tmp"
+    tmp.write_text("\n".join(line for line in md if line is not None) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+def _hidden_layer_sweep(
+    add: Callable[[str], None],
+    plan: Plan,
+    results: list[dict[str, Any]],
+    rows_of: dict[str, dict[str, np.ndarray]],
+    figs: Path,
+    out: Path,
+    plt: Any,
+) -> None:
+    """The paper's Sec. 3.1.1: the hidden-layer sweep on the straight drift."""
     add("## 1. Hidden-layer sweep (Sec. 3.1.1, Tables 3-5, Figs. 12-13)\n")
     add(
         f"DQN, Eq. 7, straight drift (`configs/experiments/dqn_straight.toml`, "
@@ -297,7 +317,17 @@ def write_report(
         )
         add(actions_table([manual_row("dqn_straight"), *_last_episodes(h15[0]["root"])]) + "\n")
 
-    # --- 2. turning ----------------------------------------------------------------------------
+
+def _turning(
+    add: Callable[[str], None],
+    plan: Plan,
+    results: list[dict[str, Any]],
+    rows_of: dict[str, dict[str, np.ndarray]],
+    figs: Path,
+    out: Path,
+    plt: Any,
+) -> None:
+    """Secs. 3.1.2 and 3.2.1: DQN against TCB-DQN at the intersection."""
     add(
         "## 2. Turning: DQN (Eq. 8) against TCB-DQN (Eq. 9) (Secs. 3.1.2, 3.2.1, Tables 6-7, "
         "Figs. 14-15)\n"
@@ -399,7 +429,17 @@ def write_report(
         "coordinate transforms, did not have to learn.\n"
     )
 
-    # --- 3. robustness -------------------------------------------------------------------------
+
+def _robustness(
+    add: Callable[[str], None],
+    plan: Plan,
+    results: list[dict[str, Any]],
+    rows_of: dict[str, dict[str, np.ndarray]],
+    figs: Path,
+    out: Path,
+    plt: Any,
+) -> None:
+    """Sec. 3.2.2: the two-intersection network."""
     add("## 3. Robustness: the two-intersection network (Sec. 3.2.2, Figs. 16-17)\n")
     add(
         f"TCB-DQN with Eq. 10 (`tcb_dqn_network.toml episodes={plan.network_tcb_episodes}`) and "
@@ -526,9 +566,3 @@ def write_report(
         else "Why they differ: the route graph of this network shows fewer than two junctions "
         "on the route, so the stages cannot be compared.\n"
     )
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "results.md"
-    tmp = out / ".results.md.tmp"
-    tmp.write_text("\n".join(line for line in md if line is not None) + "\n")
-    os.replace(tmp, path)
-    return path

@@ -19,7 +19,7 @@ from scipy import ndimage
 
 from lhd_mujoco.tunnel.errors import TunnelImportError
 from lhd_mujoco.tunnel.grid import Raster, disk, fill_nearest, fill_small_holes, remove_small
-from lhd_mujoco.tunnel.params import FloorParams
+from lhd_mujoco.tunnel.params import UP_AXES, FloorParams
 from lhd_mujoco.tunnel.pointcloud import clusters
 
 #: Most plausible floor-to-roof height of a drift [m]; more means wrong units.
@@ -258,8 +258,6 @@ def up_axis_hint(
     """Why a cloud with ``up_axis`` up did not look like a tunnel, for the user: which
     other axis of the scan would give a floor under a roof (the scan's x, y, z), or that
     none does. ``points`` and ``normals`` are in the world frame the import used."""
-    from lhd_mujoco.tunnel.params import UP_AXES
-
     # world columns of the scan's own axes: scan axis a is world column UP_AXES[up].index(a)
     order = UP_AXES[up_axis]
     scan_cols = {a: order.index("xyz".index(a)) for a in "xyz"}
