@@ -9,8 +9,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 import pytest
 
+from lhd_mujoco import paths
+from lhd_mujoco.machine.envelope import import_params
 from lhd_mujoco.machine.lhd import reset_actuator_state
 from lhd_mujoco.machine.scene import Pose, build_scene
+from lhd_mujoco.tunnel.pipeline import import_tunnel
 
 
 def fresh(model: mujoco.MjModel) -> mujoco.MjData:
@@ -26,3 +29,16 @@ def fresh(model: mujoco.MjModel) -> mujoco.MjData:
 def flat_model() -> mujoco.MjModel:
     """The default LHD on an infinite flat floor at the origin, heading +x."""
     return build_scene(None, Pose(0.0, 0.0, 0.0))
+
+
+@pytest.fixture(scope="session")
+def jinchuan():
+    """The given real drift (read in place from ../shared/data), imported once per session."""
+    if not paths.JINCHUAN_SCAN.is_file():
+        pytest.skip(f"real scan not present: {paths.JINCHUAN_SCAN}")
+    return import_tunnel(
+        paths.JINCHUAN_SCAN,
+        paths.MESHES_DIR / "jinchuan_drift_0421",
+        import_params(),
+        progress=False,
+    )

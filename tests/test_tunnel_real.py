@@ -9,23 +9,11 @@ import numpy as np
 import pytest
 
 from lhd_mujoco import paths
-from lhd_mujoco.machine.envelope import import_params
-from lhd_mujoco.tunnel.pipeline import import_tunnel
 from lhd_mujoco.tunnel.topology import RouteGraph
 
 pytestmark = pytest.mark.skipif(
     not paths.JINCHUAN_SCAN.is_file(), reason=f"real scan not present: {paths.JINCHUAN_SCAN}"
 )
-
-
-@pytest.fixture(scope="module")
-def jinchuan():
-    return import_tunnel(
-        paths.JINCHUAN_SCAN,
-        paths.MESHES_DIR / "jinchuan_drift_0421",
-        import_params(),
-        progress=False,
-    )
 
 
 def test_reads_the_whole_map(jinchuan):

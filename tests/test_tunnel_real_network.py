@@ -50,17 +50,6 @@ drift = pytest.mark.skipif(
 )
 
 
-@pytest.fixture(scope="module")
-def jinchuan():
-    # the same output folder and parameters as test_tunnel_real: imported once for both
-    return import_tunnel(
-        paths.JINCHUAN_SCAN,
-        paths.MESHES_DIR / "jinchuan_drift_0421",
-        import_params(),
-        progress=False,
-    )
-
-
 @drift
 def test_drift_every_reference_point_is_on_the_route_graph(jinchuan):
     ref = json.loads(DRIFT_ENDS.read_text())["points"]
