@@ -27,7 +27,8 @@ def make_env(env_cfg: EnvCfg, algorithm: str = "dqn", **kwargs: Any) -> gym.Env:
 
 def inner(env: gym.Env) -> LhdTunnelEnv:
     """The :class:`LhdTunnelEnv` inside any stack."""
-    lhd = env.lhd if isinstance(env, TcbEnv) else env.unwrapped
+    base = env.unwrapped  # through any wrappers, gym.make's included
+    lhd = base.lhd if isinstance(base, TcbEnv) else base
     if not isinstance(lhd, LhdTunnelEnv):
         raise TypeError(f"{env}: not an LhdTunnelEnv stack")
     return lhd
