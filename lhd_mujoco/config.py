@@ -341,6 +341,9 @@ class DQNCfg:
     """Agent decisions between learning steps."""
     loss: str = "mse"
     """mse (the paper's PyTorch DQN) or huber."""
+    double: bool = False
+    """Double DQN: the online network picks the bootstrap action, the target network values
+    it (van Hasselt et al. 2016); False is the paper's DQN."""
     grad_clip: float = 10.0
     """Largest gradient norm (0 = no clipping)."""
     scale_inputs: bool = True

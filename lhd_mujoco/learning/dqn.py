@@ -125,7 +125,11 @@ class DQNAgent:
         c = self.cfg
         s, a, r, s2, done, k = self.memory.sample(self.rng, c.batch_size)
         with torch.no_grad():
-            bootstrap = self.target(s2).max(dim=1).values
+            if c.double:
+                pick = self.q(s2).argmax(dim=1, keepdim=True)
+                bootstrap = self.target(s2).gather(1, pick)[:, 0]
+            else:
+                bootstrap = self.target(s2).max(dim=1).values
             target = r + (c.gamma**k) * (1.0 - done) * bootstrap
         q_sa = self.q(s).gather(1, a[:, None])[:, 0]
         if c.loss == "huber":

@@ -29,7 +29,19 @@ def _expand_names(tree: dict[str, Any]) -> dict[str, Any]:
             env[key] = base
     if env:
         tree["env"] = env
+    learner = tree.get("dqn")
+    if isinstance(learner, str):  # a named learner preset: configs/learners/<name>.toml
+        tree["dqn"] = learner_config(learner)
     return tree
+
+
+def learner_config(name: str) -> dict[str, Any]:
+    """A learner preset (``configs/learners/<name>.toml``) as a table of DQNCfg overrides."""
+    path = paths.CONFIGS_DIR / "learners" / f"{name}.toml"
+    if not path.is_file():
+        known = sorted(p.stem for p in path.parent.glob("*.toml"))
+        raise ValueError(f"{path}: no such learner preset (bundled: {', '.join(known)})")
+    return load_toml(path)
 
 
 def load_experiment(
