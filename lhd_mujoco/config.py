@@ -223,11 +223,15 @@ class ScenarioCfg:
     """A training scene: tunnel, start, goal, optional mid point and step limit."""
 
     tunnel: str = "synthetic:intersection"
-    """``synthetic:<name>`` (built from the bundled synthetic scan), ``procedural:<name>``, or a
-    path to an imported tunnel folder (``meshes/<id>``)."""
+    """``synthetic:<name>`` (built from the bundled synthetic scan), ``procedural:<name>``,
+    ``scan:<file>`` (a real scan, relative to ``paths.SHARED_DATA_DIR`` or absolute, imported on
+    first use into ``meshes/<id>``), or a path to an imported tunnel folder (``meshes/<id>``)."""
     start: PointRef = PointRef(xy=(0.0, 0.0))
     goal: PointRef = PointRef(xy=(20.0, 0.0))
     mid: PointRef | None = None
+    via: tuple[PointRef, ...] = ()
+    """Points the route passes, in order, between the start and the goal (after ``mid``, when
+    both are given): a route through several junctions. Route-graph tunnels only."""
     max_steps: int = 60
     """Decisions before the episode is truncated."""
     description: str = ""

@@ -4,6 +4,7 @@ drift, and the TCB hand-over happens at the intersection."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -69,3 +70,55 @@ def test_tcb_hands_over_at_the_intersection() -> None:
     junction = env.lhd.scenario.junctions[0]
     assert info["follower_steps"] >= 10  # the wall-follower drove the approach
     assert np.linalg.norm(env.lhd.front_axle() - junction) < 12.0
+
+
+# --- scenarios on the real scans (skip when the scans are absent) ----------------------------
+def _scan_present(name: str) -> bool:
+    from lhd_mujoco.envs.scenario import scan_path
+
+    return scan_path(scenario_config(name).tunnel.partition(":")[2]).is_file()
+
+
+real_drift = pytest.mark.skipif(
+    not _scan_present("jinchuan_drift"), reason="the real drift scan is not present"
+)
+
+
+def _resolves_and_starts_clear(name: str, junctions: int) -> None:
+    scenario = resolve_scenario(scenario_config(name))
+    assert scenario.route is not None
+    assert np.linalg.norm(scenario.route.points[0] - scenario.start[:2]) < 1.0
+    assert np.linalg.norm(scenario.route.points[-1] - scenario.goal[:2]) < 1.0
+    assert len(scenario.junctions_along_route()) >= junctions
+    env = LhdTunnelEnv(scenario=name, resolved=scenario, action_set="tcb")
+    _, info = env.reset(seed=0)  # raises when the machine at the start touches the tunnel
+    assert not info["crashed"]
+    assert not env.start_clearance().touching
+
+
+@real_drift
+def test_real_drift_scenario_resolves_and_starts_clear() -> None:
+    _resolves_and_starts_clear("jinchuan_drift", junctions=1)
+
+
+def test_scan_tunnel_names_a_missing_scan() -> None:
+    from lhd_mujoco.config import PointRef, ScenarioCfg
+
+    cfg = ScenarioCfg(tunnel="scan:no_such_folder/none.pcd", start=PointRef(node=0))
+    with pytest.raises(ValueError, match=r"scan:no_such_folder/none.pcd: no such scan file"):
+        resolve_scenario(cfg)
+
+
+def test_via_points_are_passed_in_order() -> None:
+    from lhd_mujoco.config import PointRef
+
+    base = scenario_config("network")
+    direct = resolve_scenario(base)
+    junction = direct.junctions_along_route()
+    j2 = direct.route.point_at(junction[-1])
+    via = resolve_scenario(
+        dataclasses.replace(base, via=(PointRef(near=(float(j2[0]), float(j2[1]))),))
+    )
+    # the route through the second junction is the same route
+    assert via.route.length == pytest.approx(direct.route.length, rel=0.05)
+    assert np.linalg.norm(via.route.points - j2, axis=1).min() < 1.0

@@ -281,6 +281,9 @@ def build_parser() -> argparse.ArgumentParser:
     dr.add_argument("--out", default=str(paths.RUNS_DIR / "manual"))
     dr.set_defaults(func=_drive)
 
+    from lhd_mujoco.cli.scenario import add_commands as add_scenario_commands
+
+    add_scenario_commands(sub)
     try:
         from lhd_mujoco.cli.tunnel import add_commands
     except ImportError:  # the tunnel tool lands separately

@@ -3,7 +3,10 @@
 ``configs/scenarios/<name>.toml`` holds each bundled scenario (the paper's three scenes). The
 tunnel is ``synthetic:<name>`` (the bundled synthetic scan, imported through the same pipeline
 as a real scan and cached in ``meshes/<name>/``), ``procedural:<name>`` (box tunnels for tests),
-or the path of an imported tunnel folder. Points name a route-graph node, the node nearest to a
+``scan:<file>`` (a real laser scan, relative to ``paths.SHARED_DATA_DIR`` or absolute, read in
+place and imported on first use into ``meshes/<id>/``, cached), or the path of an imported tunnel
+folder. ``via`` lists points the route passes in order (a route through several junctions).
+Points name a route-graph node, the node nearest to a
 point, a distance along a route between two nodes, or plain coordinates (see ``PointRef``).
 """
 
@@ -182,7 +185,8 @@ def _resolve_imported(cfg: ScenarioCfg, folder: Path) -> Scenario:
     start = _resolve_graph_point(graph, cfg.start, "start")
     goal = _resolve_graph_point(graph, cfg.goal, "goal")
     mid = _resolve_graph_point(graph, cfg.mid, "mid") if cfg.mid is not None else None
-    via = [start, mid, goal] if mid is not None else [start, goal]
+    passes = [_resolve_graph_point(graph, p, f"via[{i}]") for i, p in enumerate(cfg.via)]
+    via = [start, *([mid] if mid is not None else []), *passes, goal]
     pieces, node_ids = [], []
     for a, b in itertools.pairwise(via):
         poly, nodes = _route_between(graph, a, b)
@@ -205,11 +209,49 @@ def _resolve_imported(cfg: ScenarioCfg, folder: Path) -> Scenario:
     )
 
 
+def scan_path(name: str) -> Path:
+    """The scan file a ``scan:<name>`` tunnel names (relative to ``paths.SHARED_DATA_DIR``)."""
+    path = Path(name)
+    return path if path.is_absolute() else paths.SHARED_DATA_DIR / path
+
+
+def scan_tunnel_dir(name: str) -> Path:
+    """Where a ``scan:<name>`` tunnel is imported: ``paths.MESHES_DIR/<id>``, the id the scan's
+    folder (``jinchuan_drift_0421/x.pcd`` -> ``jinchuan_drift_0421``), or its stem for a scan
+    lying directly in the shared folder or given by an absolute path outside it."""
+    path = scan_path(name)
+    try:
+        rel = path.relative_to(paths.SHARED_DATA_DIR)
+    except ValueError:
+        rel = None
+    ident = rel.parts[0] if rel is not None and len(rel.parts) > 1 else path.stem
+    return paths.MESHES_DIR / ident
+
+
+def ensure_scan_tunnel(name: str, progress: bool = False) -> Path:
+    """Import (or reuse the cached import of) the scan a ``scan:<name>`` tunnel names."""
+    from lhd_mujoco.tunnel.errors import TunnelImportError
+    from lhd_mujoco.tunnel.pipeline import import_tunnel
+
+    path = scan_path(name)
+    if not path.is_file():
+        raise ValueError(f"scan:{name}: no such scan file ({path})")
+    try:
+        res = import_tunnel(path, scan_tunnel_dir(name), import_params(), progress=progress)
+    except TunnelImportError as e:
+        raise ValueError(f"scan:{name}: {e}") from None
+    return Path(res.out_dir)
+
+
 def resolve_scenario(cfg: ScenarioCfg) -> Scenario:
     """Build (or reuse) the scenario's tunnel and resolve its points to world coordinates."""
     kind, _, name = cfg.tunnel.partition(":")
     if kind == "procedural" and name:
+        if cfg.via:
+            raise ValueError(f"{cfg.tunnel}: via points need a tunnel with a route graph")
         return _resolve_procedural(cfg, name)
+    if kind == "scan" and name:
+        return _resolve_imported(cfg, ensure_scan_tunnel(name))
     if kind == "synthetic" and name:
         return _resolve_imported(cfg, Path(ensure_synthetic_tunnel(name, import_params()).out_dir))
     folder = Path(cfg.tunnel)

@@ -1,0 +1,69 @@
+"""``lhd scenario new|check`` on the bundled intersection's route graph (a synthetic scan
+through the import pipeline): routes by node id, a start where the machine stands clear, the
+TOML written atomically and resolvable; bad input is one line and exit 2."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from lhd_mujoco.cli.main import main
+from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.machine.envelope import import_params
+from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
+from lhd_mujoco.tunnel.topology import RouteGraph
+
+
+@pytest.fixture(scope="module")
+def network() -> tuple[Path, RouteGraph]:
+    folder = Path(ensure_synthetic_tunnel("network", import_params()).out_dir)
+    return folder, RouteGraph.load(folder / "route.json")
+
+
+def test_new_writes_a_clear_scenario_through_two_junctions(network, tmp_path, capsys) -> None:
+    folder, g = network
+    start = g.nearest_node([2.5, 0.0], kind="end")
+    goal = g.nearest_node([61.1, -32.9], kind="end")
+    j1 = g.nearest_node([40.0, 0.0], kind="junction")
+    j2 = g.nearest_node([40.5, -43.6], kind="junction")
+    out = tmp_path / "net.toml"
+    rc = main(
+        ["scenario", "new", str(folder), "--from", str(start), "--via", str(j1), "--via",
+         str(j2), "--to", str(goal), "-o", str(out)]
+    )  # fmt: skip
+    printed = capsys.readouterr().out
+    assert rc == 0, printed
+    # the machine's rear would stand in the capped end's face at the end node: the start moved
+    assert "start moved along the route" in printed
+    cfg = scenario_config(str(out))
+    assert len(cfg.via) == 2 and cfg.start.along[0] == start
+    scenario = resolve_scenario(cfg)
+    assert len(scenario.junctions_along_route()) >= 2
+    env = LhdTunnelEnv(scenario=cfg, resolved=scenario, action_set="tcb")
+    _, info = env.reset(seed=0)
+    assert not info["crashed"]
+    assert main(["scenario", "check", str(out)]) == 0
+    assert "placements clear" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("args", "problem"),
+    [
+        (["--from", "0", "--to", "999"], "node 999: no such node"),
+        (["--from", "0", "--to", "0"], "node 0: the route visits it twice"),
+    ],
+)
+def test_new_bad_input_is_one_line_exit_2(network, tmp_path, capsys, args, problem) -> None:
+    folder, _ = network
+    out = tmp_path / "x.toml"
+    assert main(["scenario", "new", str(folder), *args, "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and problem in err[0] and err[0].startswith("lhd scenario new: error:")
+    assert not out.exists()
+
+
+def test_new_refuses_a_folder_without_a_tunnel(tmp_path, capsys) -> None:
+    assert main(["scenario", "new", str(tmp_path), "--from", "0", "--to", "1", "-o", "x.toml"]) == 2
+    assert f"{tmp_path}: not an imported tunnel folder" in capsys.readouterr().err
