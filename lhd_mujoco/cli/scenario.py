@@ -14,6 +14,7 @@ input: one line ``lhd scenario <command>: error: <file or node>: <problem>`` on 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import math
 import sys
@@ -58,23 +59,21 @@ class Placer:
         """The start clearance of the machine with its front axle at ``front_axle_xy``."""
         import mujoco
 
+        from lhd_mujoco.envs.tunnel_env import _yaw_pitch_quat
         from lhd_mujoco.machine.lhd import reset_actuator_state
 
         env = self.env
         m, d, cfg = env.model, env.data, env.cfg
+        at = dataclasses.replace(
+            self.scenario,
+            start=np.array([front_axle_xy[0], front_axle_xy[1], z], dtype=float),
+            start_yaw=yaw,
+        )
+        pose, pitch = at.start_pose(cfg.lhd), at.start_pitch(cfg.lhd)
         mujoco.mj_resetData(m, d)
         adr = env.handles.root_qpos
-        x = front_axle_xy[0] - cfg.lhd.front_axle_to_joint * math.cos(yaw)
-        y = front_axle_xy[1] - cfg.lhd.front_axle_to_joint * math.sin(yaw)
-        d.qpos[adr : adr + 7] = [
-            x,
-            y,
-            z + cfg.lhd.wheel_radius,
-            math.cos(yaw / 2),
-            0,
-            0,
-            math.sin(yaw / 2),
-        ]
+        d.qpos[adr : adr + 3] = [pose.x, pose.y, pose.z + cfg.lhd.wheel_radius]
+        d.qpos[adr + 3 : adr + 7] = _yaw_pitch_quat(yaw, pitch)
         reset_actuator_state(m, d)
         mujoco.mj_forward(m, d)
         return env.start_clearance()
@@ -86,19 +85,8 @@ class Placer:
         route = self.scenario.route
         xy = route.point_at(s)
         yaw = _heading(route, s)
-        z = self.scenario.start[2] if s == 0.0 else _floor_at(self.scenario, xy)
+        z = self.scenario.floor(xy) if self.scenario.floor else self.scenario.start[2]
         return self.clearance(xy, yaw, z)
-
-
-def _floor_at(scenario, xy) -> float:
-    from lhd_mujoco.envs.scenario import _floor_z
-    from lhd_mujoco.tunnel.topology import RouteGraph
-
-    graph = getattr(scenario, "_graph", None)
-    if graph is None:
-        graph = RouteGraph.load(Path(scenario.tunnel).parent / "route.json")
-        scenario._graph = graph
-    return _floor_z(graph, xy)
 
 
 def _tunnel_spec(meshdir: str) -> tuple[str, Path]:

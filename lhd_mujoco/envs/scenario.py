@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +54,8 @@ class Scenario:
     route: PolylinePath | None  # centre line start -> (mid ->) goal, if the tunnel has one
     route_nodes: np.ndarray  # (K, 2) route-graph nodes along the route (junctions, ends) [m]
     junctions: np.ndarray  # (J, 2) intersections of the tunnel [m]
+    floor: Callable[[np.ndarray], float] | None = None
+    """Floor height [m] under a plan point (imported tunnels: from the route graph)."""
 
     def junctions_along_route(self, within: float = 3.0) -> list[float]:
         """Distances along the route [m] of the intersections it passes (those within
@@ -67,10 +70,32 @@ class Scenario:
         )
 
     def start_pose(self, lhd: LhdCfg) -> Pose:
-        """The machine's pose with its front axle on the start point."""
-        x = self.start[0] - lhd.front_axle_to_joint * math.cos(self.start_yaw)
-        y = self.start[1] - lhd.front_axle_to_joint * math.sin(self.start_yaw)
-        return Pose(float(x), float(y), float(self.start_yaw), float(self.start[2]))
+        """The machine's pose with its front axle on the start point (on a sloping floor the
+        hinge stands at the floor height between the axles, see :meth:`start_pitch`)."""
+        c, s = math.cos(self.start_yaw), math.sin(self.start_yaw)
+        x = self.start[0] - lhd.front_axle_to_joint * c
+        y = self.start[1] - lhd.front_axle_to_joint * s
+        z = float(self.start[2])
+        if self.floor is not None:
+            rear = self.start[:2] - (lhd.front_axle_to_joint + lhd.rear_axle_to_joint) * np.array(
+                [c, s]
+            )
+            zr = self.floor(rear)
+            z = zr + (z - zr) * lhd.rear_axle_to_joint / (
+                lhd.front_axle_to_joint + lhd.rear_axle_to_joint
+            )
+        return Pose(float(x), float(y), float(self.start_yaw), float(z))
+
+    def start_pitch(self, lhd: LhdCfg) -> float:
+        """The machine's pitch at the start [rad] (positive nose down, about its y axis): the
+        floor's slope between the axles, so that on a ramp it stands on its tyres."""
+        if self.floor is None:
+            return 0.0
+        base = lhd.front_axle_to_joint + lhd.rear_axle_to_joint
+        rear = self.start[:2] - base * np.array(
+            [math.cos(self.start_yaw), math.sin(self.start_yaw)]
+        )
+        return -math.atan2(float(self.start[2]) - self.floor(rear), base)
 
 
 # --- tunnels without a route graph: the procedural box tunnels ------------------------------
@@ -206,6 +231,7 @@ def _resolve_imported(cfg: ScenarioCfg, folder: Path) -> Scenario:
         route,
         np.array(node_xy).reshape(-1, 2),
         junctions,
+        floor=lambda xy: _floor_z(graph, xy),
     )
 
 

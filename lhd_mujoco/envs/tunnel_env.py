@@ -165,6 +165,10 @@ class LhdTunnelEnv(gym.Env):
         mujoco.mj_resetData(m, d)
         adr = self.handles.root_qpos
         qpos = self._root_qpos0.copy()
+        pitch = self.scenario.start_pitch(cfg.lhd)
+        if pitch:  # stand on the sloping floor: the yaw, then the pitch about the body's y axis
+            yaw = self.scenario.start_yaw
+            qpos[3:7] = _yaw_pitch_quat(yaw, pitch)
         if cfg.start_noise > 0 or cfg.start_yaw_noise > 0:
             yaw0 = self.scenario.start_yaw
             dx, dy = self.np_random.uniform(-cfg.start_noise, cfg.start_noise, size=2)
@@ -172,7 +176,7 @@ class LhdTunnelEnv(gym.Env):
             qpos[0] += dx * math.cos(yaw0) - dy * math.sin(yaw0)
             qpos[1] += dx * math.sin(yaw0) + dy * math.cos(yaw0)
             yaw = yaw0 + dyaw
-            qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+            qpos[3:7] = _yaw_pitch_quat(yaw, pitch)
         d.qpos[adr : adr + 7] = qpos
         reset_actuator_state(m, d)
         mujoco.mj_forward(m, d)
@@ -326,6 +330,12 @@ def chase_camera(cam: mujoco.MjvCamera, model: mujoco.MjModel) -> None:
     """Point a viewer's camera at the machine's ``chase`` camera (behind it, in the tunnel)."""
     cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
     cam.fixedcamid = model.camera(C.CHASE_CAMERA).id
+
+
+def _yaw_pitch_quat(yaw: float, pitch: float) -> list[float]:
+    """The quaternion (w, x, y, z) of a yaw about z followed by a pitch about the body's y."""
+    cy, sy, cp, sp = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+    return [cy * cp, -sy * sp, cy * sp, sy * cp]
 
 
 def _action_value(action: int | np.ndarray) -> int | list[float]:
