@@ -41,6 +41,10 @@ def scenario_config(name_or_path: str) -> ScenarioCfg:
     return from_dict(ScenarioCfg, load_toml(path), where=str(path))
 
 
+#: Floor grade between the axles above which a start is pitched with the floor [m/m].
+PITCHED_START_GRADE = 0.02
+
+
 @dataclasses.dataclass
 class Scenario:
     """A scenario resolved against its tunnel: world coordinates of everything."""
@@ -69,33 +73,31 @@ class Scenario:
             if np.linalg.norm(np.asarray(j) - pts, axis=1).min() < within
         )
 
+    def _start_slope(self, lhd: LhdCfg) -> float:
+        """Floor rise from the rear axle to the front axle at the start [m] (0 below
+        ``PITCHED_START_GRADE``: the synthetic scenes' starts stay exactly level, as measured)."""
+        if self.floor is None:
+            return 0.0
+        base = lhd.front_axle_to_joint + lhd.rear_axle_to_joint
+        c, s = math.cos(self.start_yaw), math.sin(self.start_yaw)
+        rise = float(self.start[2]) - self.floor(self.start[:2] - base * np.array([c, s]))
+        return rise if abs(rise) > PITCHED_START_GRADE * base else 0.0
+
     def start_pose(self, lhd: LhdCfg) -> Pose:
         """The machine's pose with its front axle on the start point (on a sloping floor the
         hinge stands at the floor height between the axles, see :meth:`start_pitch`)."""
         c, s = math.cos(self.start_yaw), math.sin(self.start_yaw)
         x = self.start[0] - lhd.front_axle_to_joint * c
         y = self.start[1] - lhd.front_axle_to_joint * s
-        z = float(self.start[2])
-        if self.floor is not None:
-            rear = self.start[:2] - (lhd.front_axle_to_joint + lhd.rear_axle_to_joint) * np.array(
-                [c, s]
-            )
-            zr = self.floor(rear)
-            z = zr + (z - zr) * lhd.rear_axle_to_joint / (
-                lhd.front_axle_to_joint + lhd.rear_axle_to_joint
-            )
+        base = lhd.front_axle_to_joint + lhd.rear_axle_to_joint
+        z = float(self.start[2]) - self._start_slope(lhd) * lhd.front_axle_to_joint / base
         return Pose(float(x), float(y), float(self.start_yaw), float(z))
 
     def start_pitch(self, lhd: LhdCfg) -> float:
         """The machine's pitch at the start [rad] (positive nose down, about its y axis): the
         floor's slope between the axles, so that on a ramp it stands on its tyres."""
-        if self.floor is None:
-            return 0.0
         base = lhd.front_axle_to_joint + lhd.rear_axle_to_joint
-        rear = self.start[:2] - base * np.array(
-            [math.cos(self.start_yaw), math.sin(self.start_yaw)]
-        )
-        return -math.atan2(float(self.start[2]) - self.floor(rear), base)
+        return -math.atan2(self._start_slope(lhd), base)
 
 
 # --- tunnels without a route graph: the procedural box tunnels ------------------------------
