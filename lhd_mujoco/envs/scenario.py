@@ -26,7 +26,8 @@ from lhd_mujoco.control.pursuit import PolylinePath
 from lhd_mujoco.machine.envelope import import_params
 from lhd_mujoco.machine.scene import Pose, TunnelSource
 from lhd_mujoco.tunnel import procedural
-from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
+from lhd_mujoco.tunnel.errors import TunnelImportError
+from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel, import_tunnel
 from lhd_mujoco.tunnel.topology import RouteGraph
 
 
@@ -258,9 +259,6 @@ def scan_tunnel_dir(name: str) -> Path:
 
 def ensure_scan_tunnel(name: str, progress: bool = False) -> Path:
     """Import (or reuse the cached import of) the scan a ``scan:<name>`` tunnel names."""
-    from lhd_mujoco.tunnel.errors import TunnelImportError
-    from lhd_mujoco.tunnel.pipeline import import_tunnel
-
     path = scan_path(name)
     if not path.is_file():
         raise ValueError(f"scan:{name}: no such scan file ({path})")
