@@ -4,6 +4,7 @@ drift, and the TCB hand-over happens at the intersection."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -69,3 +70,97 @@ def test_tcb_hands_over_at_the_intersection() -> None:
     junction = env.lhd.scenario.junctions[0]
     assert info["follower_steps"] >= 10  # the wall-follower drove the approach
     assert np.linalg.norm(env.lhd.front_axle() - junction) < 12.0
+
+
+# --- scenarios on the real scans (skip when the scans are absent) ----------------------------
+def _scan_present(name: str) -> bool:
+    from lhd_mujoco.envs.scenario import scan_path
+
+    return scan_path(scenario_config(name).tunnel.partition(":")[2]).is_file()
+
+
+real_drift = pytest.mark.skipif(
+    not _scan_present("jinchuan_drift"), reason="the real drift scan is not present"
+)
+
+
+def _resolves_and_starts_clear(name: str, junctions: int) -> None:
+    scenario = resolve_scenario(scenario_config(name))
+    assert scenario.route is not None
+    assert np.linalg.norm(scenario.route.points[0] - scenario.start[:2]) < 1.0
+    assert np.linalg.norm(scenario.route.points[-1] - scenario.goal[:2]) < 1.0
+    assert len(scenario.junctions_along_route()) >= junctions
+    env = LhdTunnelEnv(scenario=name, resolved=scenario, action_set="tcb")
+    _, info = env.reset(seed=0)  # raises when the machine at the start touches the tunnel
+    assert not info["crashed"]
+    assert not env.start_clearance().touching
+
+
+@real_drift
+def test_real_drift_scenario_resolves_and_starts_clear() -> None:
+    _resolves_and_starts_clear("jinchuan_drift", junctions=1)
+
+
+def test_scan_tunnel_names_a_missing_scan() -> None:
+    from lhd_mujoco.config import PointRef, ScenarioCfg
+
+    cfg = ScenarioCfg(tunnel="scan:no_such_folder/none.pcd", start=PointRef(node=0))
+    with pytest.raises(ValueError, match=r"scan:no_such_folder/none.pcd: no such scan file"):
+        resolve_scenario(cfg)
+
+
+def test_via_points_are_passed_in_order() -> None:
+    from lhd_mujoco.config import PointRef
+
+    base = scenario_config("network")
+    direct = resolve_scenario(base)
+    junction = direct.junctions_along_route()
+    j2 = direct.route.point_at(junction[-1])
+    via = resolve_scenario(
+        dataclasses.replace(base, via=(PointRef(near=(float(j2[0]), float(j2[1]))),))
+    )
+    # the route through the second junction is the same route
+    assert via.route.length == pytest.approx(direct.route.length, rel=0.05)
+    assert np.linalg.norm(via.route.points - j2, axis=1).min() < 1.0
+
+
+mine_map = pytest.mark.skipif(
+    not _scan_present("jinchuan_mine"), reason="the mine map scan is not present"
+)
+
+
+@pytest.mark.slow
+@mine_map
+def test_mine_map_scenario_resolves_and_starts_clear() -> None:
+    """Through four junctions and up the ramp (the whole-map import: ~90 s and 3 GB)."""
+    _resolves_and_starts_clear("jinchuan_mine", junctions=4)
+
+
+@real_drift
+@pytest.mark.xfail(
+    reason="the real drift's main drift holds two things about 1.7 m tall standing in the open "
+    "space near (46.5, -6.4) and (51.3, -8.5) (scan points from the floor to 1.75 m; imported "
+    "as hulls floating 1.0-1.8 m above the floor, not listed under floor.clutter); the bucket "
+    "hits the one at (51.3, -8.5) 4 s after the start. Importer clutter handling.",
+    strict=True,
+)
+def test_wall_follower_drives_the_real_main_drift() -> None:
+    """Algorithm 1 alone along the main drift's wide eastern part, from the first clear start
+    west of the east end to the junction, without contact."""
+    scenario = resolve_scenario(scenario_config("jinchuan_drift"))
+    env = EpisodeHistory(
+        LhdTunnelEnv(
+            scenario="jinchuan_drift", resolved=scenario, action_set="tcb", follower_action=True
+        )
+    )
+    env.reset(seed=0)
+    junction = scenario.route.project(np.array([46.8, -7.4]))
+    crashes, steps = 0, 0
+    while scenario.route.project(env.unwrapped.front_axle()) < junction and steps < 30:
+        _, _, terminated, _, info = env.step(env.unwrapped.follow_action)
+        crashes += info["crashed"]
+        steps += 1
+        if terminated:
+            break
+    assert crashes == 0
+    assert scenario.route.project(env.unwrapped.front_axle()) >= junction

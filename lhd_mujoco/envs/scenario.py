@@ -3,7 +3,10 @@
 ``configs/scenarios/<name>.toml`` holds each bundled scenario (the paper's three scenes). The
 tunnel is ``synthetic:<name>`` (the bundled synthetic scan, imported through the same pipeline
 as a real scan and cached in ``meshes/<name>/``), ``procedural:<name>`` (box tunnels for tests),
-or the path of an imported tunnel folder. Points name a route-graph node, the node nearest to a
+``scan:<file>`` (a real laser scan, relative to ``paths.SHARED_DATA_DIR`` or absolute, read in
+place and imported on first use into ``meshes/<id>/``, cached), or the path of an imported tunnel
+folder. ``via`` lists points the route passes in order (a route through several junctions).
+Points name a route-graph node, the node nearest to a
 point, a distance along a route between two nodes, or plain coordinates (see ``PointRef``).
 """
 
@@ -12,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +25,8 @@ from lhd_mujoco.config import LhdCfg, PointRef, ScenarioCfg, from_dict, load_tom
 from lhd_mujoco.machine.envelope import import_params
 from lhd_mujoco.machine.scene import Pose, TunnelSource
 from lhd_mujoco.tunnel import procedural
-from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
+from lhd_mujoco.tunnel.errors import TunnelImportError
+from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel, import_tunnel
 from lhd_mujoco.tunnel.topology import RouteGraph
 from lhd_mujoco.util.polyline import Polyline
 
@@ -37,6 +42,10 @@ def scenario_config(name_or_path: str) -> ScenarioCfg:
     return from_dict(ScenarioCfg, load_toml(path), where=str(path))
 
 
+#: Floor grade between the axles above which a start is pitched with the floor [m/m].
+PITCHED_START_GRADE = 0.02
+
+
 @dataclasses.dataclass
 class Scenario:
     """A scenario resolved against its tunnel: world coordinates of everything."""
@@ -50,6 +59,8 @@ class Scenario:
     route: Polyline | None  # centre line start -> (mid ->) goal, if the tunnel has one
     route_nodes: np.ndarray  # (K, 2) route-graph nodes along the route (junctions, ends) [m]
     junctions: np.ndarray  # (J, 2) intersections of the tunnel [m]
+    floor: Callable[[np.ndarray], float] | None = None
+    """Floor height [m] under a plan point (imported tunnels: from the route graph)."""
 
     def junctions_along_route(self, within: float = 3.0) -> list[float]:
         """Distances along the route [m] of the intersections it passes (those within
@@ -63,11 +74,31 @@ class Scenario:
             if np.linalg.norm(np.asarray(j) - pts, axis=1).min() < within
         )
 
+    def _start_slope(self, lhd: LhdCfg) -> float:
+        """Floor rise from the rear axle to the front axle at the start [m] (0 below
+        ``PITCHED_START_GRADE``: the synthetic scenes' starts stay exactly level, as measured)."""
+        if self.floor is None:
+            return 0.0
+        base = lhd.front_axle_to_joint + lhd.rear_axle_to_joint
+        c, s = math.cos(self.start_yaw), math.sin(self.start_yaw)
+        rise = float(self.start[2]) - self.floor(self.start[:2] - base * np.array([c, s]))
+        return rise if abs(rise) > PITCHED_START_GRADE * base else 0.0
+
     def start_pose(self, lhd: LhdCfg) -> Pose:
-        """The machine's pose with its front axle on the start point."""
-        x = self.start[0] - lhd.front_axle_to_joint * math.cos(self.start_yaw)
-        y = self.start[1] - lhd.front_axle_to_joint * math.sin(self.start_yaw)
-        return Pose(float(x), float(y), float(self.start_yaw), float(self.start[2]))
+        """The machine's pose with its front axle on the start point (on a sloping floor the
+        hinge stands at the floor height between the axles, see :meth:`start_pitch`)."""
+        c, s = math.cos(self.start_yaw), math.sin(self.start_yaw)
+        x = self.start[0] - lhd.front_axle_to_joint * c
+        y = self.start[1] - lhd.front_axle_to_joint * s
+        base = lhd.front_axle_to_joint + lhd.rear_axle_to_joint
+        z = float(self.start[2]) - self._start_slope(lhd) * lhd.front_axle_to_joint / base
+        return Pose(float(x), float(y), float(self.start_yaw), float(z))
+
+    def start_pitch(self, lhd: LhdCfg) -> float:
+        """The machine's pitch at the start [rad] (positive nose down, about its y axis): the
+        floor's slope between the axles, so that on a ramp it stands on its tyres."""
+        base = lhd.front_axle_to_joint + lhd.rear_axle_to_joint
+        return -math.atan2(self._start_slope(lhd), base)
 
 
 # --- tunnels without a route graph: the procedural box tunnels ------------------------------
@@ -182,7 +213,8 @@ def _resolve_imported(cfg: ScenarioCfg, folder: Path) -> Scenario:
     start = _resolve_graph_point(graph, cfg.start, "start")
     goal = _resolve_graph_point(graph, cfg.goal, "goal")
     mid = _resolve_graph_point(graph, cfg.mid, "mid") if cfg.mid is not None else None
-    via = [start, mid, goal] if mid is not None else [start, goal]
+    passes = [_resolve_graph_point(graph, p, f"via[{i}]") for i, p in enumerate(cfg.via)]
+    via = [start, *([mid] if mid is not None else []), *passes, goal]
     pieces, node_ids = [], []
     for a, b in itertools.pairwise(via):
         poly, nodes = _route_between(graph, a, b)
@@ -202,14 +234,50 @@ def _resolve_imported(cfg: ScenarioCfg, folder: Path) -> Scenario:
         route,
         np.array(node_xy).reshape(-1, 2),
         junctions,
+        floor=lambda xy: _floor_z(graph, xy),
     )
+
+
+def scan_path(name: str) -> Path:
+    """The scan file a ``scan:<name>`` tunnel names (relative to ``paths.SHARED_DATA_DIR``)."""
+    path = Path(name)
+    return path if path.is_absolute() else paths.SHARED_DATA_DIR / path
+
+
+def scan_tunnel_dir(name: str) -> Path:
+    """Where a ``scan:<name>`` tunnel is imported: ``paths.MESHES_DIR/<id>``, the id the scan's
+    folder (``jinchuan_drift_0421/x.pcd`` -> ``jinchuan_drift_0421``), or its stem for a scan
+    lying directly in the shared folder or given by an absolute path outside it."""
+    path = scan_path(name)
+    try:
+        rel = path.relative_to(paths.SHARED_DATA_DIR)
+    except ValueError:
+        rel = None
+    ident = rel.parts[0] if rel is not None and len(rel.parts) > 1 else path.stem
+    return paths.MESHES_DIR / ident
+
+
+def ensure_scan_tunnel(name: str, progress: bool = False) -> Path:
+    """Import (or reuse the cached import of) the scan a ``scan:<name>`` tunnel names."""
+    path = scan_path(name)
+    if not path.is_file():
+        raise ValueError(f"scan:{name}: no such scan file ({path})")
+    try:
+        res = import_tunnel(path, scan_tunnel_dir(name), import_params(), progress=progress)
+    except TunnelImportError as e:
+        raise ValueError(f"scan:{name}: {e}") from None
+    return Path(res.out_dir)
 
 
 def resolve_scenario(cfg: ScenarioCfg) -> Scenario:
     """Build (or reuse) the scenario's tunnel and resolve its points to world coordinates."""
     kind, _, name = cfg.tunnel.partition(":")
     if kind == "procedural" and name:
+        if cfg.via:
+            raise ValueError(f"{cfg.tunnel}: via points need a tunnel with a route graph")
         return _resolve_procedural(cfg, name)
+    if kind == "scan" and name:
+        return _resolve_imported(cfg, ensure_scan_tunnel(name))
     if kind == "synthetic" and name:
         return _resolve_imported(cfg, Path(ensure_synthetic_tunnel(name, import_params()).out_dir))
     folder = Path(cfg.tunnel)
