@@ -115,7 +115,7 @@ def test_via_points_are_passed_in_order() -> None:
     base = scenario_config("network")
     direct = resolve_scenario(base)
     junction = direct.junctions_along_route()
-    j2 = direct.route.point_at(junction[-1])
+    j2 = direct.route.position(junction[-1])
     via = resolve_scenario(
         dataclasses.replace(base, via=(PointRef(near=(float(j2[0]), float(j2[1]))),))
     )

@@ -83,7 +83,7 @@ class Placer:
         from lhd_mujoco.envs.scenario import _heading
 
         route = self.scenario.route
-        xy = route.point_at(s)
+        xy = route.position(s)
         yaw = _heading(route, s)
         z = self.scenario.floor(xy) if self.scenario.floor else self.scenario.start[2]
         return self.clearance(xy, yaw, z)
@@ -265,7 +265,7 @@ def _check(args: argparse.Namespace) -> int:
     )
     print(f"  clear placements facing along the route (every {args.step:g} m):")
     for a, b in _runs(s, ok):
-        p = scenario.route.point_at(a)
+        p = scenario.route.position(a)
         print(f"    s = {a:5.1f} .. {b:5.1f} m  (from ({p[0]:.1f}, {p[1]:.1f}))")
     print(f"  {int(ok.sum())} of {len(ok)} placements clear")
     return 1 if start.touching else 0
