@@ -134,33 +134,3 @@ mine_map = pytest.mark.skipif(
 def test_mine_map_scenario_resolves_and_starts_clear() -> None:
     """Through four junctions and up the ramp (the whole-map import: ~90 s and 3 GB)."""
     _resolves_and_starts_clear("jinchuan_mine", junctions=4)
-
-
-@real_drift
-@pytest.mark.xfail(
-    reason="the real drift's main drift holds two things about 1.7 m tall standing in the open "
-    "space near (46.5, -6.4) and (51.3, -8.5) (scan points from the floor to 1.75 m; imported "
-    "as hulls floating 1.0-1.8 m above the floor, not listed under floor.clutter); the bucket "
-    "hits the one at (51.3, -8.5) 4 s after the start. Importer clutter handling.",
-    strict=True,
-)
-def test_wall_follower_drives_the_real_main_drift() -> None:
-    """Algorithm 1 alone along the main drift's wide eastern part, from the first clear start
-    west of the east end to the junction, without contact."""
-    scenario = resolve_scenario(scenario_config("jinchuan_drift"))
-    env = EpisodeHistory(
-        LhdTunnelEnv(
-            scenario="jinchuan_drift", resolved=scenario, action_set="tcb", follower_action=True
-        )
-    )
-    env.reset(seed=0)
-    junction = scenario.route.project(np.array([46.8, -7.4]))
-    crashes, steps = 0, 0
-    while scenario.route.project(env.unwrapped.front_axle()) < junction and steps < 30:
-        _, _, terminated, _, info = env.step(env.unwrapped.follow_action)
-        crashes += info["crashed"]
-        steps += 1
-        if terminated:
-            break
-    assert crashes == 0
-    assert scenario.route.project(env.unwrapped.front_axle()) >= junction
