@@ -27,6 +27,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -43,6 +44,7 @@ from lhd_mujoco.machine.drive import Drive
 from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state
 from lhd_mujoco.machine.radar import Radar, RadarReading
 from lhd_mujoco.machine.scene import ContactClassifier, StartClearance, build_scene
+from lhd_mujoco.envs.tiles import TileSet, machine_reach, move_state
 
 #: Physics time the machine is left to settle on its tyres at reset [s].
 SETTLE_TIME = 0.2
@@ -95,14 +97,35 @@ class LhdTunnelEnv(gym.Env):
         self.realtime = realtime
         self.scenario = resolved or resolve_scenario(self.cfg.scenario)
         cfg = self.cfg
-        self.model = build_scene(
-            self.scenario.tunnel, self.scenario.start_pose(cfg.lhd), cfg.lhd, cfg.radar, cfg.sim
-        )
-        self.data = mujoco.MjData(self.model)
+        tunnel, pose = self.scenario.tunnel, self.scenario.start_pose(cfg.lhd)
+        use_tiles = cfg.sim.tiles
+        if use_tiles is None:
+            use_tiles = isinstance(tunnel, str | Path)
+        #: The tunnel's tiles (``lhd_mujoco.envs.tiles``) when only the hulls near the machine
+        #: are simulated; ``model`` and ``data`` are then the current tile's.
+        self.tiles: TileSet | None = None
+        self._tile_key: tuple[int, int] | None = None
+        self._classifiers: dict[tuple[int, int] | None, ContactClassifier] = {}
+        if use_tiles and render_mode != "human":
+            self.tiles = TileSet(
+                tunnel,
+                cfg.sim,
+                lambda walls: build_scene(tunnel, pose, cfg.lhd, cfg.radar, cfg.sim, walls),
+            )
+            self._tile_key = self.tiles.key((pose.x, pose.y))
+            self.model, self.data = self.tiles.tile(self._tile_key)
+        else:
+            self.model = build_scene(tunnel, pose, cfg.lhd, cfg.radar, cfg.sim)
+            self.data = mujoco.MjData(self.model)
         self.drive = Drive(self.model, cfg.lhd)
         self.handles = LhdHandles(self.model, cfg.lhd)
         self.radar = Radar(self.model, cfg.radar)
-        self.contacts = ContactClassifier(self.model)
+        self.contacts = self._classifier(self.model)
+        if self.tiles is not None:
+            mujoco.mj_kinematics(self.model, self.data)
+            self.tiles.check_reach(
+                machine_reach(self.model, self.data, self.model.body(C.REAR_FRAME).id)
+            )
         self.follower = WallFollower(cfg.follower)
         self.task: Task = TASKS[cfg.action_set](self)
         #: The index of the wall-follower's action, when there is one.
@@ -161,8 +184,7 @@ class LhdTunnelEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        m, d, cfg = self.model, self.data, self.cfg
-        mujoco.mj_resetData(m, d)
+        cfg = self.cfg
         adr = self.handles.root_qpos
         qpos = self._root_qpos0.copy()
         if cfg.start_noise > 0 or cfg.start_yaw_noise > 0:
@@ -173,6 +195,10 @@ class LhdTunnelEnv(gym.Env):
             qpos[1] += dx * math.sin(yaw0) + dy * math.cos(yaw0)
             yaw = yaw0 + dyaw
             qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        if self.tiles is not None:
+            self._enter_tile(self.tiles.key(qpos[:2]))
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
         d.qpos[adr : adr + 7] = qpos
         reset_actuator_state(m, d)
         mujoco.mj_forward(m, d)
@@ -185,6 +211,7 @@ class LhdTunnelEnv(gym.Env):
                 "drift is wide enough; `lhd tunnel info MESHDIR` lists where each machine fits"
             )
         mujoco.mj_step(m, d, nstep=round(SETTLE_TIME / m.opt.timestep))
+        self._follow_tiles()
         self.start_xy = self.front_axle()
         self.reading = self.radar.cast(m, d)
         self.steps = 0
@@ -223,9 +250,13 @@ class LhdTunnelEnv(gym.Env):
                 unstable = _warning_count(d) > warnings_before or not h.state_is_finite(d)
                 crashed = crashed or self.contacts.crashed(d)
                 stop = unstable or (crashed and cfg.terminate_on_crash)
+                if self.tiles is not None and not stop:
+                    self._follow_tiles()
+                    m, d = self.model, self.data
             if stop:
                 break
         self.steps += 1
+        m, d = self.model, self.data
         self.reading = self.radar.cast(m, d)
         articulation = h.articulation(d)
         facts = StepFacts(
@@ -258,6 +289,36 @@ class LhdTunnelEnv(gym.Env):
             heading_rear=h.rear_heading(d),
         )
         return self._observation(), reward, terminated, truncated, info
+
+    # --- tiles ----------------------------------------------------------------------------
+    def _classifier(self, model: mujoco.MjModel) -> ContactClassifier:
+        key = self._tile_key  # a tile's geoms are the same whenever it is compiled
+        if key not in self._classifiers:
+            self._classifiers[key] = ContactClassifier(model)
+        return self._classifiers[key]
+
+    def _enter_tile(self, key: tuple[int, int]) -> None:
+        """Make tile ``key``'s model and data the current ones (the state is not moved)."""
+        assert self.tiles is not None
+        model, data = self.tiles.tile(key)
+        self._tile_key, self.model, self.data = key, model, data
+        self.contacts = self._classifier(model)
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def _follow_tiles(self) -> None:
+        """Move the machine into another tile when its joint has left the current one's."""
+        if self.tiles is None:
+            return
+        adr = self.handles.root_qpos
+        xy = self.data.qpos[adr : adr + 2]
+        if self.tiles.inside(self._tile_key, xy):
+            return
+        m, d = self.model, self.data
+        self._enter_tile(self.tiles.key(xy))
+        move_state(m, d, self.model, self.data)
+        self.tiles.switches += 1
 
     def _info(
         self, terms: dict[str, float] | None, crashed: bool, unstable: bool

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Collection
 from pathlib import Path
 
 import mujoco
@@ -67,8 +68,13 @@ def scene_spec(
     lhd: LhdCfg | None = None,
     radar: RadarCfg | None = None,
     sim: SimCfg | None = None,
+    keep_walls: Collection[str] | None = None,
 ) -> mujoco.MjSpec:
-    """The composed scene as an MjSpec (call ``.compile()`` for the model)."""
+    """The composed scene as an MjSpec (call ``.compile()`` for the model).
+
+    ``keep_walls``: the names of the tunnel's wall geoms (``wall_<n>``, without the scene
+    prefix) to keep; the others are left out with their meshes (a tile of the tunnel, see
+    :mod:`lhd_mujoco.envs.tiles`). ``None`` keeps them all."""
     lhd, radar, sim = lhd or LhdCfg(), radar or RadarCfg(), sim or SimCfg()
     pose = pose or Pose(0.0, 0.0)
     spec = lhd_spec(lhd)
@@ -77,7 +83,10 @@ def scene_spec(
     configure_radar(spec, radar, sensors=sim.radar_sensors)
     _add_world_dressing(spec)
     frame = spec.worldbody.add_frame()
-    spec.attach(tunnel_spec(tunnel), frame=frame, prefix=TUNNEL_NAMESPACE)
+    tspec = tunnel_spec(tunnel)
+    if keep_walls is not None:
+        _drop_walls(tspec, set(keep_walls))
+    spec.attach(tspec, frame=frame, prefix=TUNNEL_NAMESPACE)
     root = spec.body(C.REAR_FRAME)
     root.pos = [pose.x, pose.y, pose.z + lhd.wheel_radius]
     root.quat = [math.cos(pose.yaw / 2), 0.0, 0.0, math.sin(pose.yaw / 2)]
@@ -90,9 +99,26 @@ def build_scene(
     lhd: LhdCfg | None = None,
     radar: RadarCfg | None = None,
     sim: SimCfg | None = None,
+    keep_walls: Collection[str] | None = None,
 ) -> mujoco.MjModel:
-    """Compile the LHD standing at ``pose`` in ``tunnel`` (a flat floor when ``None``)."""
-    return scene_spec(tunnel, pose, lhd, radar, sim).compile()
+    """Compile the LHD standing at ``pose`` in ``tunnel`` (a flat floor when ``None``);
+    ``keep_walls`` as in :func:`scene_spec`."""
+    return scene_spec(tunnel, pose, lhd, radar, sim, keep_walls).compile()
+
+
+def _drop_walls(spec: mujoco.MjSpec, keep: set[str]) -> None:
+    """Delete the wall geoms (and their meshes) of a tunnel spec whose names are not in
+    ``keep``; the kept ones stay in their order."""
+    drop = [
+        g for g in spec.geoms if g.name.startswith(C.TUNNEL_WALL_PREFIX) and g.name not in keep
+    ]
+    meshes = {g.meshname for g in drop if g.type == mujoco.mjtGeom.mjGEOM_MESH}
+    for g in drop:
+        spec.delete(g)
+    for name in meshes:
+        mesh = spec.mesh(name)
+        if mesh is not None:
+            spec.delete(mesh)
 
 
 def scene_xml(spec: mujoco.MjSpec, tunnel: TunnelSource) -> str:

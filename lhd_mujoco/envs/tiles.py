@@ -1,0 +1,158 @@
+"""Tiles: a simulation cost that does not grow with the mine.
+
+Every geom that exists in a MuJoCo model costs time each step (``mj_kinematics`` places it,
+the broad phase sorts it), whether or not anything can touch it. A tile is the scene compiled
+with only the tunnel's wall hulls near one cell of a square grid over the plan view: the hulls
+whose bounding boxes come within ``SimCfg.tile_margin`` of the cell. The machine is in a tile
+while its articulation joint is within ``SimCfg.tile_hysteresis`` of the cell; when it leaves,
+the integration state (``mj_getState(mjSTATE_INTEGRATION)``: time, qpos, qvel, act, warm start,
+ctrl, applied forces) moves into the tile of the cell it is in now. The machine's bodies,
+joints and actuators are the same in every tile (the tunnel has no degrees of freedom), and
+every hull any part of the machine can touch is in the tile it is in: the margin must exceed the
+hysteresis plus the machine's reach from its joint (checked), so the physics is the full
+model's (see tests/test_fast_model.py for how close).
+
+Tiles are compiled when first entered and kept (at most ``SimCfg.tile_cache`` of them, least
+recently used dropped).
+"""
+
+from __future__ import annotations
+
+import collections
+import hashlib
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from lhd_mujoco import names as C
+from lhd_mujoco import paths
+from lhd_mujoco.config import SimCfg
+from lhd_mujoco.machine.scene import TunnelSource, tunnel_spec
+
+#: What moves from one tile's MjData into the next.
+STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+#: Slack on the machine's reach [m]: the contact margin, the boom and bucket moving.
+REACH_PAD = 1.0
+
+
+def wall_boxes(tunnel: TunnelSource) -> tuple[list[str], np.ndarray]:
+    """The tunnel's wall geom names and their world-frame plan bounding boxes (N, 4:
+    xmin, ymin, xmax, ymax), cached by the tunnel MJCF's content hash for imported tunnels."""
+    cache = None
+    if isinstance(tunnel, str | Path):
+        xml = Path(tunnel)
+        xml = xml / "tunnel.xml" if xml.is_dir() else xml
+        key = hashlib.sha256(xml.read_bytes()).hexdigest()[:20]
+        cache = paths.CACHE_DIR / "tiles" / f"{key}.npz"
+        if cache.is_file():
+            z = np.load(cache)
+            return [str(n) for n in z["names"]], z["boxes"]
+    model = tunnel_spec(tunnel).compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    names, boxes = [], []
+    for g in range(model.ngeom):
+        name = model.geom(g).name
+        if not name.startswith(C.TUNNEL_WALL_PREFIX):
+            continue
+        rot = data.geom_xmat[g].reshape(3, 3)
+        centre = data.geom_xpos[g] + rot @ model.geom_aabb[g, :3]
+        half = np.abs(rot) @ model.geom_aabb[g, 3:]
+        names.append(name)
+        boxes.append([*(centre[:2] - half[:2]), *(centre[:2] + half[:2])])
+    arr = np.array(boxes, dtype=float).reshape(-1, 4)
+    if cache is not None:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cache.with_suffix(".tmp.npz")
+        np.savez(tmp, names=np.array(names), boxes=arr)
+        tmp.replace(cache)
+    return names, arr
+
+
+def machine_reach(model: mujoco.MjModel, data: mujoco.MjData, root_body: int) -> float:
+    """How far any machine geom reaches from the root body's origin in the plan view [m]
+    (after ``mj_kinematics``); the tunnel's geoms are on the world body and do not count."""
+    lhd = model.geom_bodyid > 0
+    d = np.linalg.norm(data.geom_xpos[lhd, :2] - data.xpos[root_body, :2], axis=1)
+    return float((d + model.geom_rbound[lhd]).max())
+
+
+class TileSet:
+    """The tiles of one tunnel: which hulls each holds, their compiled models and data."""
+
+    def __init__(
+        self,
+        tunnel: TunnelSource,
+        sim: SimCfg,
+        compile_tile: Callable[[list[str]], mujoco.MjModel],
+    ) -> None:
+        self.size = float(sim.tile_size)
+        self.margin = float(sim.tile_margin)
+        self.hysteresis = float(sim.tile_hysteresis)
+        if self.size <= 0 or self.hysteresis < 0 or self.margin <= self.hysteresis:
+            raise ValueError(
+                f"sim: tile_size {self.size} must be > 0 and tile_margin {self.margin} > "
+                f"tile_hysteresis {self.hysteresis} >= 0"
+            )
+        self.names, self.boxes = wall_boxes(tunnel)
+        self._compile = compile_tile
+        self._cache: collections.OrderedDict[tuple[int, int], tuple] = collections.OrderedDict()
+        self.capacity = max(1, int(sim.tile_cache))
+        self.switches = 0
+
+    def key(self, xy: np.ndarray) -> tuple[int, int]:
+        return (math.floor(xy[0] / self.size), math.floor(xy[1] / self.size))
+
+    def inside(self, key: tuple[int, int], xy: np.ndarray) -> bool:
+        """Whether ``xy`` is within the hysteresis of cell ``key``."""
+        lo = np.array(key, dtype=float) * self.size - self.hysteresis
+        hi = lo + self.size + 2 * self.hysteresis
+        return bool(lo[0] <= xy[0] <= hi[0] and lo[1] <= xy[1] <= hi[1])
+
+    def walls(self, key: tuple[int, int]) -> list[str]:
+        """The wall geoms within the margin of cell ``key``."""
+        lo = np.array(key, dtype=float) * self.size - self.margin
+        hi = lo + self.size + 2 * self.margin
+        b = self.boxes
+        near = (b[:, 0] <= hi[0]) & (b[:, 2] >= lo[0]) & (b[:, 1] <= hi[1]) & (b[:, 3] >= lo[1])
+        return [self.names[i] for i in np.flatnonzero(near)]
+
+    def check_reach(self, reach: float) -> None:
+        if reach + REACH_PAD + self.hysteresis > self.margin:
+            raise ValueError(
+                f"sim.tile_margin {self.margin} m is too small: the machine reaches {reach:.1f} m "
+                f"from its joint, plus {REACH_PAD} m slack and tile_hysteresis "
+                f"{self.hysteresis} m"
+            )
+
+    def tile(self, key: tuple[int, int]) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        """The compiled model and its data of cell ``key`` (compiled when first asked)."""
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            return self._cache[key]
+        model = self._compile(self.walls(key))
+        entry = (model, mujoco.MjData(model))
+        self._cache[key] = entry
+        while len(self._cache) > self.capacity:
+            self._cache.popitem(last=False)
+        return entry
+
+
+def move_state(
+    m_from: mujoco.MjModel, d_from: mujoco.MjData, m_to: mujoco.MjModel, d_to: mujoco.MjData
+) -> None:
+    """Copy the integration state (and the warning counters) from one tile's data into
+    another's and bring the derived quantities up to date (``mj_forward``)."""
+    size = mujoco.mj_stateSize(m_from, STATE)
+    if size != mujoco.mj_stateSize(m_to, STATE):
+        raise RuntimeError("tiles differ in their state size: the machine is not the same")
+    state = np.empty(size)
+    mujoco.mj_getState(m_from, d_from, state, STATE)
+    mujoco.mj_setState(m_to, d_to, state, STATE)
+    for i in range(len(d_from.warning)):
+        d_to.warning[i].number = d_from.warning[i].number
+        d_to.warning[i].lastinfo = d_from.warning[i].lastinfo
+    mujoco.mj_forward(m_to, d_to)
