@@ -101,14 +101,14 @@ class SimCfg:
     """Simulate only the tunnel's wall hulls near the machine (``lhd_mujoco.envs.tiles``): the
     cost per step does not grow with the tunnel. None = on for imported tunnels (folders with a
     tunnel.xml), off for procedural ones and the flat floor."""
-    tile_size: float = 8.0
+    tile_size: float = 4.0
     """Side of a tile's grid cell [m]."""
-    tile_margin: float = 10.0
+    tile_margin: float = 8.5
     """A tile holds the wall hulls whose plan bounding boxes come within this of its cell [m];
-    must exceed ``tile_hysteresis`` plus the machine's reach from its joint plus 1 m."""
-    tile_hysteresis: float = 2.0
+    must exceed ``tile_hysteresis`` plus the machine's reach from its joint plus 0.5 m."""
+    tile_hysteresis: float = 1.0
     """The machine moves to another tile when its joint is this far outside its cell [m]."""
-    tile_cache: int = 64
+    tile_cache: int = 16
     """Compiled tiles kept (least recently used dropped)."""
 
 

@@ -34,8 +34,8 @@ from lhd_mujoco.machine.scene import TunnelSource, tunnel_spec
 
 #: What moves from one tile's MjData into the next.
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
-#: Slack on the machine's reach [m]: the contact margin, the boom and bucket moving.
-REACH_PAD = 1.0
+#: Slack on the machine's reach [m]: contact margins, the boom and bucket moving.
+REACH_PAD = 0.5
 
 
 def wall_boxes(tunnel: TunnelSource) -> tuple[list[str], np.ndarray]:

@@ -83,9 +83,12 @@ def scene_spec(
     configure_radar(spec, radar, sensors=sim.radar_sensors)
     _add_world_dressing(spec)
     frame = spec.worldbody.add_frame()
-    tspec = tunnel_spec(tunnel)
-    if keep_walls is not None:
-        _drop_walls(tspec, set(keep_walls))
+    if keep_walls is not None and isinstance(tunnel, str | Path):
+        tspec = _tunnel_subset(tunnel, set(keep_walls))
+    else:
+        tspec = tunnel_spec(tunnel)
+        if keep_walls is not None:
+            _drop_walls(tspec, set(keep_walls))
     spec.attach(tspec, frame=frame, prefix=TUNNEL_NAMESPACE)
     root = spec.body(C.REAR_FRAME)
     root.pos = [pose.x, pose.y, pose.z + lhd.wheel_radius]
@@ -104,6 +107,30 @@ def build_scene(
     """Compile the LHD standing at ``pose`` in ``tunnel`` (a flat floor when ``None``);
     ``keep_walls`` as in :func:`scene_spec`."""
     return scene_spec(tunnel, pose, lhd, radar, sim, keep_walls).compile()
+
+
+def _tunnel_subset(tunnel: str | Path, keep: set[str]) -> mujoco.MjSpec:
+    """An imported tunnel's MJCF read with only the wall geoms (and meshes) in ``keep``: the
+    document is filtered before parsing (deleting thousands of elements from an MjSpec one by
+    one takes minutes); file paths are made absolute."""
+    import xml.etree.ElementTree as ET
+
+    path = Path(tunnel)
+    path = path / "tunnel.xml" if path.is_dir() else path
+    root = ET.parse(path).getroot()
+    base = path.resolve().parent
+    for compiler in root.iter("compiler"):
+        compiler.set("meshdir", str(base / compiler.get("meshdir", ".")))
+    for parent in root.iter():
+        for child in list(parent):
+            name = child.get("name", "")
+            if child.tag in ("geom", "mesh") and name.startswith(C.TUNNEL_WALL_PREFIX):
+                if name not in keep:
+                    parent.remove(child)
+    for hf in root.iter("hfield"):
+        if hf.get("file") and not Path(hf.get("file")).is_absolute():
+            hf.set("file", str(base / hf.get("file")))
+    return mujoco.MjSpec.from_string(ET.tostring(root, encoding="unicode"))
 
 
 def _drop_walls(spec: mujoco.MjSpec, keep: set[str]) -> None:
