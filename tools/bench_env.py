@@ -3,6 +3,11 @@
 wrapper, and the share of wall time spent outside ``mj_step`` (target: under 20 %).
 
     .venv/bin/python tools/bench_env.py [--scenario intersection] [--decisions 400]
+    .venv/bin/python tools/bench_env.py --rtf-table [--mine-map] [--decisions 30]
+
+``--rtf-table``: the wall-follower's real-time factor in the box T-junction, the synthetic
+intersection, the real drift and (``--mine-map``) the mine map, with the full model and with
+tiles (``SimCfg.tiles``), timed in the same run after a warm-up episode (tiles compiled).
 
 Each decision holds its action for 1 s of simulated time (the paper's step). Policies are
 seeded random choices; episodes are reset when they end (reset time is included).
@@ -64,11 +69,91 @@ def run(env, decisions: int, seed: int = 0) -> dict[str, float]:
     }
 
 
+DRIFT = ("real drift", "2025-04-21-11-04-46", [4, 7], 7.0)
+MINE_MAP = ("mine map", "21_all_25_all", None, 15.0)
+
+
+def _imported_scenario(folder, along, s0: float) -> dict | None:
+    """A scenario in an imported tunnel: along ``along`` (or the longest route edge)."""
+    from lhd_mujoco import paths
+
+    path = paths.MESHES_DIR / folder
+    if not (path / "tunnel.xml").is_file():
+        return None
+    if along is None:
+        import json
+
+        edges = json.loads((path / "route.json").read_text())["edges"]
+        edge = max(edges, key=lambda e: min(e["widths"]) * (e["length"] > 20))
+        along = [edge["a"], edge["b"]]
+    return {
+        "tunnel": str(path),
+        "start": {"xy": None, "along": along, "s": s0},
+        "goal": {"xy": None, "along": along, "s": -3.0},
+        "max_steps": 1000,
+    }
+
+
+def follower_rtf(env, decisions: int, seed: int = 0) -> float:
+    """Simulated seconds per wall second of the wall-follower driving (crashes do not end it)."""
+    env.reset(seed=seed)
+    t0 = time.perf_counter()
+    sim0 = env.data.time
+    for _ in range(decisions):
+        _, _, term, trunc, _ = env.step(env.follow_action)
+        if term or trunc:
+            break
+    return (env.data.time - sim0) / (time.perf_counter() - t0)
+
+
+def rtf_table(decisions: int, mine_map: bool, repeats: int) -> None:
+    rows = [("box T-junction", "procedural_t_junction"), ("synthetic intersection", "intersection")]
+    for name, folder, along, s0 in [DRIFT, *([MINE_MAP] if mine_map else [])]:
+        scen = _imported_scenario(folder, along, s0)
+        if scen is None:
+            print(f"{name}: meshes/{folder} not imported, skipped")
+            continue
+        rows.append((name, scen))
+    print(
+        f"wall-follower, 1 s decisions, {decisions} decisions, best of {repeats} after a "
+        "warm-up episode; crashes do not end the run"
+    )
+    print(
+        f"{'tunnel':24s} {'geoms full':>10s} {'RTF full':>9s} {'geoms tile':>10s} {'RTF tiles':>9s}"
+    )
+    for name, scen in rows:
+        out = []
+        for tiles in (False, True):
+            if tiles and isinstance(scen, str) and scen.startswith("procedural"):
+                out.append(("-", float("nan")))
+                continue
+            if not tiles and name == "mine map" and not mine_map:
+                continue
+            env = LhdTunnelEnv(
+                scenario=scen,
+                follower_action=True,
+                terminate_on_crash=False,
+                sim={"tiles": tiles},
+            )
+            follower_rtf(env, decisions)
+            best = max(follower_rtf(env, decisions) for _ in range(repeats))
+            out.append((env.model.ngeom, best))
+            env.close()
+        (g0, r0), (g1, r1) = out
+        print(f"{name:24s} {g0!s:>10s} {r0:9.1f} {g1!s:>10s} {r1:9.1f}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="intersection", help="bundled scenario name")
     parser.add_argument("--decisions", type=int, default=400)
+    parser.add_argument("--rtf-table", action="store_true", help="the RTF table (see above)")
+    parser.add_argument("--mine-map", action="store_true", help="include the mine map")
+    parser.add_argument("--repeats", type=int, default=2)
     args = parser.parse_args()
+    if args.rtf_table:
+        rtf_table(args.decisions if args.decisions != 400 else 30, args.mine_map, args.repeats)
+        return
     t0 = time.perf_counter()
     configs = {
         "dqn action set": LhdTunnelEnv(scenario=args.scenario, action_set="dqn"),

@@ -40,11 +40,11 @@ from lhd_mujoco.control.wall_follow import WallFollower
 from lhd_mujoco.envs.rewards import TERMS, StepFacts, goal_reached, mid_reached, reward_terms
 from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, scenario_config
 from lhd_mujoco.envs.tasks import TASKS, Task
+from lhd_mujoco.envs.tiles import TileSet, machine_reach, move_state
 from lhd_mujoco.machine.drive import Drive
 from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state
 from lhd_mujoco.machine.radar import Radar, RadarReading
 from lhd_mujoco.machine.scene import ContactClassifier, StartClearance, build_scene
-from lhd_mujoco.envs.tiles import TileSet, machine_reach, move_state
 
 #: Physics time the machine is left to settle on its tyres at reset [s].
 SETTLE_TIME = 0.2

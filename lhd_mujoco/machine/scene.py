@@ -136,9 +136,7 @@ def _tunnel_subset(tunnel: str | Path, keep: set[str]) -> mujoco.MjSpec:
 def _drop_walls(spec: mujoco.MjSpec, keep: set[str]) -> None:
     """Delete the wall geoms (and their meshes) of a tunnel spec whose names are not in
     ``keep``; the kept ones stay in their order."""
-    drop = [
-        g for g in spec.geoms if g.name.startswith(C.TUNNEL_WALL_PREFIX) and g.name not in keep
-    ]
+    drop = [g for g in spec.geoms if g.name.startswith(C.TUNNEL_WALL_PREFIX) and g.name not in keep]
     meshes = {g.meshname for g in drop if g.type == mujoco.mjtGeom.mjGEOM_MESH}
     for g in drop:
         spec.delete(g)
