@@ -70,7 +70,7 @@ def run(env, decisions: int, seed: int = 0) -> dict[str, float]:
 
 
 DRIFT = ("real drift", "2025-04-21-11-04-46", [4, 7], 7.0)
-MINE_MAP = ("mine map", "21_all_25_all", None, 15.0)
+MINE_MAP = ("mine map", "21_all_25_all", [5, 8], 10.0)
 
 
 def _imported_scenario(folder, along, s0: float) -> dict | None:
