@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Collection
 from pathlib import Path
 
 import mujoco
@@ -67,8 +68,13 @@ def scene_spec(
     lhd: LhdCfg | None = None,
     radar: RadarCfg | None = None,
     sim: SimCfg | None = None,
+    keep_walls: Collection[str] | None = None,
 ) -> mujoco.MjSpec:
-    """The composed scene as an MjSpec (call ``.compile()`` for the model)."""
+    """The composed scene as an MjSpec (call ``.compile()`` for the model).
+
+    ``keep_walls``: the names of the tunnel's wall geoms (``wall_<n>``, without the scene
+    prefix) to keep; the others are left out with their meshes (a tile of the tunnel, see
+    :mod:`lhd_mujoco.envs.tiles`). ``None`` keeps them all."""
     lhd, radar, sim = lhd or LhdCfg(), radar or RadarCfg(), sim or SimCfg()
     pose = pose or Pose(0.0, 0.0)
     spec = lhd_spec(lhd)
@@ -77,7 +83,13 @@ def scene_spec(
     configure_radar(spec, radar, sensors=sim.radar_sensors)
     _add_world_dressing(spec)
     frame = spec.worldbody.add_frame()
-    spec.attach(tunnel_spec(tunnel), frame=frame, prefix=TUNNEL_NAMESPACE)
+    if keep_walls is not None and isinstance(tunnel, str | Path):
+        tspec = _tunnel_subset(tunnel, set(keep_walls))
+    else:
+        tspec = tunnel_spec(tunnel)
+        if keep_walls is not None:
+            _drop_walls(tspec, set(keep_walls))
+    spec.attach(tspec, frame=frame, prefix=TUNNEL_NAMESPACE)
     root = spec.body(C.REAR_FRAME)
     root.pos = [pose.x, pose.y, pose.z + lhd.wheel_radius]
     root.quat = [math.cos(pose.yaw / 2), 0.0, 0.0, math.sin(pose.yaw / 2)]
@@ -90,9 +102,48 @@ def build_scene(
     lhd: LhdCfg | None = None,
     radar: RadarCfg | None = None,
     sim: SimCfg | None = None,
+    keep_walls: Collection[str] | None = None,
 ) -> mujoco.MjModel:
-    """Compile the LHD standing at ``pose`` in ``tunnel`` (a flat floor when ``None``)."""
-    return scene_spec(tunnel, pose, lhd, radar, sim).compile()
+    """Compile the LHD standing at ``pose`` in ``tunnel`` (a flat floor when ``None``);
+    ``keep_walls`` as in :func:`scene_spec`."""
+    return scene_spec(tunnel, pose, lhd, radar, sim, keep_walls).compile()
+
+
+def _tunnel_subset(tunnel: str | Path, keep: set[str]) -> mujoco.MjSpec:
+    """An imported tunnel's MJCF read with only the wall geoms (and meshes) in ``keep``: the
+    document is filtered before parsing (deleting thousands of elements from an MjSpec one by
+    one takes minutes); file paths are made absolute."""
+    import xml.etree.ElementTree as ET
+
+    path = Path(tunnel)
+    path = path / "tunnel.xml" if path.is_dir() else path
+    root = ET.parse(path).getroot()
+    base = path.resolve().parent
+    for compiler in root.iter("compiler"):
+        compiler.set("meshdir", str(base / compiler.get("meshdir", ".")))
+    for parent in root.iter():
+        for child in list(parent):
+            name = child.get("name", "")
+            if child.tag in ("geom", "mesh") and name.startswith(C.TUNNEL_WALL_PREFIX):
+                if name not in keep:
+                    parent.remove(child)
+    for hf in root.iter("hfield"):
+        if hf.get("file") and not Path(hf.get("file")).is_absolute():
+            hf.set("file", str(base / hf.get("file")))
+    return mujoco.MjSpec.from_string(ET.tostring(root, encoding="unicode"))
+
+
+def _drop_walls(spec: mujoco.MjSpec, keep: set[str]) -> None:
+    """Delete the wall geoms (and their meshes) of a tunnel spec whose names are not in
+    ``keep``; the kept ones stay in their order."""
+    drop = [g for g in spec.geoms if g.name.startswith(C.TUNNEL_WALL_PREFIX) and g.name not in keep]
+    meshes = {g.meshname for g in drop if g.type == mujoco.mjtGeom.mjGEOM_MESH}
+    for g in drop:
+        spec.delete(g)
+    for name in meshes:
+        mesh = spec.mesh(name)
+        if mesh is not None:
+            spec.delete(mesh)
 
 
 def scene_xml(spec: mujoco.MjSpec, tunnel: TunnelSource) -> str:
