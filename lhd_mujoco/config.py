@@ -28,9 +28,27 @@ KMH = 1.0 / 3.6  # m/s per km/h
 class LhdCfg:
     """The machine: geometry, masses and the paper's Table 1 limits.
 
-    Defaults are a 14-t payload class loader (``assets/lhd/README.md`` lists the sources).
+    Defaults are a 14-t payload class loader (``assets/lhd/README.md`` lists the sources). The
+    named machine classes are :data:`lhd_mujoco.machine.presets.PRESETS`; a TOML config or
+    ``--machine`` names one (``env.lhd = "lhd_18t"``).
     """
 
+    preset: str = "lhd_14t"
+    """The machine class, a key of :data:`lhd_mujoco.machine.presets.PRESETS`: its MJCF
+    (``assets/lhd/lhd.xml`` for ``lhd_14t``, ``assets/lhd/presets/<preset>.xml`` for the others)
+    is the machine loaded; the fields below are rewritten on it."""
+    length_scale: float = 1.0
+    """Frame geometry (bodies, geoms, sites, cameras, the bucket linkage) along x relative to
+    the 14-t machine of ``lhd.xml`` [-]."""
+    width_scale: float = 1.0
+    """Frame geometry along y (bucket and fender width) relative to ``lhd.xml`` [-]."""
+    height_scale: float = 1.0
+    """Frame geometry along z (above the axles: cab, hood, boom pivot) relative to ``lhd.xml``
+    [-]."""
+    operating_mass: float = 37500.0
+    """Empty operating mass of the machine [kg]: every body's mass is scaled to sum to it."""
+    tyre_width: float = 0.67
+    """Tyre section width [m] (26.5R25: 0.67 m)."""
     front_axle_to_joint: float = 1.8
     """L_f: articulation joint to front axle [m]."""
     rear_axle_to_joint: float = 2.0

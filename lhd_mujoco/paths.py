@@ -9,6 +9,8 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 REPO_DIR = PACKAGE_DIR.parent
 ASSETS_DIR = REPO_DIR / "assets"
 LHD_XML = ASSETS_DIR / "lhd" / "lhd.xml"
+#: Generated MJCF of the machine presets other than the 14-t one (``tools/gen_machines.py``).
+LHD_PRESETS_DIR = ASSETS_DIR / "lhd" / "presets"
 LHD_SCENE_XML = ASSETS_DIR / "lhd" / "scene.xml"
 CONFIGS_DIR = REPO_DIR / "configs"
 #: Generated tunnels, one folder per tunnel id (``meshes/<id>/tunnel.xml`` + manifest).

@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from lhd_mujoco.config import LhdCfg
-from lhd_mujoco.machine.lhd import BUCKET_POSES, LhdHandles
+from lhd_mujoco.machine.lhd import BUCKET_POSES, LhdHandles, bucket_pose
 
 #: Time for a lift or tilt cylinder to reach full rate from rest [s].
 CYLINDER_RISE_TIME = 0.3
@@ -135,6 +135,7 @@ class Drive:
         self.ids = self.handles.actuators
         self.dt = float(model.opt.timestep)
         self._nu = model.nu
+        self._poses = {pose: bucket_pose(model, pose) for pose in BUCKET_POSES}
 
     # --- commands -------------------------------------------------------------------------
     def clip(
@@ -155,7 +156,7 @@ class Drive:
         if cmd.bucket is None:
             bucket = (float(data.act[self.ids.lift_act]), float(data.act[self.ids.tilt_act]))
         elif cmd.bucket in BUCKET_POSES:
-            bucket = BUCKET_POSES[cmd.bucket]
+            bucket = self._poses[cmd.bucket]
         else:
             raise KeyError(f"unknown bucket pose {cmd.bucket!r}; poses are {sorted(BUCKET_POSES)}")
         return speed, gamma, bucket

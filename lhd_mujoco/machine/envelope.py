@@ -59,9 +59,11 @@ def import_params(
     params: ImportParams | None = None, machines: dict[str, LhdCfg] | None = None
 ) -> ImportParams:
     """``params`` (default: the defaults) with the clearance checked for ``machines`` (default:
-    the project's machine)."""
+    every machine class of :data:`~lhd_mujoco.machine.presets.PRESETS`, named by preset)."""
+    from lhd_mujoco.machine.presets import PRESETS
+
     params = params or ImportParams()
-    machines = machines or {"lhd": LhdCfg()}
+    machines = machines or PRESETS
     vehicles = tuple(envelope(cfg, name) for name, cfg in machines.items())
     return dataclasses.replace(
         params, quality=dataclasses.replace(params.quality, vehicles=vehicles)

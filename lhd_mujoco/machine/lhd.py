@@ -1,14 +1,19 @@
-"""The LHD model: load ``assets/lhd/lhd.xml`` as an MjSpec and apply an :class:`LhdCfg`.
+"""The LHD model: load the machine's MJCF as an MjSpec and apply an :class:`LhdCfg`.
 
-The XML holds the default machine; :func:`lhd_spec` rewrites the wheel positions, tyre size,
+``assets/lhd/lhd.xml`` is the 14-t machine; the other classes of
+:data:`lhd_mujoco.machine.presets.PRESETS` are generated from it into
+``assets/lhd/presets/<name>.xml`` by :func:`scale_machine` (``tools/gen_machines.py``).
+:func:`lhd_spec` loads the file of ``cfg.preset`` and rewrites the wheel positions, tyre size,
 payload and the Table 1 limits (the actuators' control and activation ranges) from the config,
-so every dimension and limit has one source: ``LhdCfg``.
+so every dimension and limit has one source: ``LhdCfg``. For a preset as it stands, that rewrite
+changes nothing: the file is the machine.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -17,13 +22,12 @@ from lhd_mujoco import names as C
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg
 
-#: Tyre half width [m] (26.5R25: 0.67 m section width).
-TYRE_HALF_WIDTH = 0.335
 #: Rim radius as a share of the tyre radius (visual only).
 RIM_SHARE = 0.57
 
 #: Bucket poses as (lift cylinder length, tilt cylinder length) [m]: the activation targets of
-#: the ``lift`` and ``tilt`` actuators. ``carry`` is the pose the XML is drawn in.
+#: the ``lift`` and ``tilt`` actuators of the 14-t machine. ``carry`` is the pose the XML is
+#: drawn in. A scaled machine's linkage is a scaled copy: :func:`bucket_pose` scales these.
 BUCKET_POSES: dict[str, tuple[float, float]] = {
     "carry": (1.41882, 1.61698),
     "raise": (2.10, 1.62),
@@ -51,23 +55,149 @@ class ActuatorIds:
         return cls(*ids, *acts)
 
 
+#: Upper end of the 14-t lift cylinder's stroke [m] (``lhd.xml``): the reference for
+#: :func:`bucket_pose_scale`.
+LIFT_STROKE_MAX = 2.25
+#: The bodies of the bucket linkage (scaled as one rigid mechanism by :func:`scale_machine`).
+LINKAGE_BODIES = (C.BOOM, C.BUCKET, C.BELL_CRANK, C.TILT_LINK)
+#: Sites and geoms of the front frame that belong to the linkage (its cylinder bases).
+_LINKAGE_FRAME_SITES = (C.LIFT_BASE_SITE, C.TILT_BASE_SITE)
+_LINKAGE_FRAME_GEOMS = ("lift_cylinder_vis",)
+
+
+def machine_xml(preset: str) -> Path:
+    """The MJCF file of the machine class ``preset``."""
+    if preset == "lhd_14t":
+        return paths.LHD_XML
+    return paths.LHD_PRESETS_DIR / f"{preset}.xml"
+
+
 def lhd_spec(cfg: LhdCfg | None = None) -> mujoco.MjSpec:
-    """The LHD as an MjSpec (no world, no floor) with ``cfg`` applied."""
+    """The LHD as an MjSpec (no world, no floor) with ``cfg`` applied: the MJCF of
+    ``cfg.preset``, rescaled only where ``cfg`` departs from that preset's frame scales or mass."""
+    from lhd_mujoco.machine.presets import PRESETS
+
     cfg = cfg or LhdCfg()
-    spec = mujoco.MjSpec.from_file(str(paths.LHD_XML))
+    base = PRESETS.get(cfg.preset)
+    if base is None:
+        raise ValueError(f"unknown machine {cfg.preset!r}; machines are {sorted(PRESETS)}")
+    spec = mujoco.MjSpec.from_file(str(machine_xml(cfg.preset)))
+    ratios = (
+        cfg.length_scale / base.length_scale,
+        cfg.width_scale / base.width_scale,
+        cfg.height_scale / base.height_scale,
+        cfg.operating_mass / base.operating_mass,
+        cfg.wheel_radius / base.wheel_radius,
+    )
+    if any(abs(r - 1.0) > 1e-12 for r in ratios):
+        scale_machine(spec, *ratios)
     _apply(spec, cfg)
     return spec
 
 
+def scale_machine(
+    spec: mujoco.MjSpec, sx: float, sy: float, sz: float, mass: float, wheel: float
+) -> None:
+    """Scale the machine's frames by ``sx, sy, sz`` along x, y, z about the hinge, every mass by
+    ``mass`` (inertias by the mass and the squared lengths), the wheels' inertia by ``wheel``
+    (the tyre radius ratio). The bucket linkage (boom, bucket, bell crank, tilt link and the
+    cylinder bases) is scaled by ``(sx, sy, sx)`` about the boom pivot: a scaling that is equal
+    in x and z commutes with the linkage's rotations about y, so the Z-bar loop stays closed and
+    the cylinder lengths scale by ``sx`` (:func:`bucket_pose_scale`). Wheel positions, tyre sizes
+    and limits are :func:`_apply`'s; gains and damping are scaled so the machine responds as the
+    14-t one does (same time constants)."""
+    frame = np.array([sx, sy, sz])
+    link = np.array([sx, sy, sx])
+    wheels = set(C.WHEEL_BODIES)
+    linkage = set(LINKAGE_BODIES)
+    boom = spec.body(C.BOOM)
+    pivot = np.array(boom.pos)
+    pivot_new = pivot * frame
+    for body in spec.bodies:
+        if body.name == "world":
+            continue
+        s = link if body.name in linkage else frame
+        if body.name in wheels:
+            s = np.array([wheel, 1.0, wheel])  # positions are _apply's
+        elif body.name == C.BOOM:
+            body.pos = pivot_new
+        elif body.name != C.REAR_FRAME:
+            body.pos = np.array(body.pos) * s
+        body.ipos = np.array(body.ipos) * s
+        second = 0.5 * (np.sum(body.inertia) - 2.0 * np.array(body.inertia))  # int x_i^2 dm
+        second = np.maximum(second, 0.0) * s**2 * mass
+        body.inertia = [second[1] + second[2], second[0] + second[2], second[0] + second[1]]
+        body.mass = body.mass * mass
+        for geom in body.geoms:
+            if body.name in wheels:
+                continue  # _apply sizes the tyres and rims
+            if geom.name in _LINKAGE_FRAME_GEOMS:
+                ends = np.array(geom.fromto).reshape(2, 3)
+                geom.fromto = ((ends - pivot) * link + pivot_new).ravel()
+                geom.size = np.array(geom.size) * np.array([sx, 1.0, 1.0])
+                continue
+            geom.pos = np.array(geom.pos) * s
+            if np.isfinite(geom.fromto[0]):
+                geom.fromto = (np.array(geom.fromto).reshape(2, 3) * s).ravel()
+            if geom.type == mujoco.mjtGeom.mjGEOM_BOX:
+                geom.size = np.array(geom.size) * s
+            else:  # capsules: the radius follows the length scale
+                geom.size = np.array(geom.size) * np.array([sx, 1.0, 1.0])
+        for site in body.sites:
+            if site.name in _LINKAGE_FRAME_SITES:
+                site.pos = (np.array(site.pos) - pivot) * link + pivot_new
+            else:
+                site.pos = np.array(site.pos) * s
+        for cam in body.cameras:
+            cam.pos = np.array(cam.pos) * s
+    length2 = mass * sx**2  # yaw inertia of the frames and the linkage's pitch inertia
+    for joint in spec.joints:
+        if joint.name == C.ARTICULATION_JOINT or joint.name in LINKAGE_JOINTS:
+            joint.damping = joint.damping * length2
+        elif joint.name in C.WHEEL_JOINTS:
+            joint.damping = joint.damping * mass * wheel**2
+            joint.armature = joint.armature * mass * wheel**2
+    gains = {
+        C.DRIVE_ACTUATOR: (mass * wheel**2, mass * wheel),
+        C.ARTICULATION_ACTUATOR: (length2, length2),
+        C.LIFT_ACTUATOR: (mass, mass),
+        C.TILT_ACTUATOR: (mass, mass),
+    }
+    for name, (gain, force) in gains.items():
+        act = spec.actuator(name)
+        act.gainprm = np.array(act.gainprm) * gain
+        act.biasprm = np.array(act.biasprm) * gain
+        act.forcerange = np.array(act.forcerange) * force
+        if name in (C.LIFT_ACTUATOR, C.TILT_ACTUATOR):
+            act.actrange = np.array(act.actrange) * sx
+
+
+#: The linkage's hinges.
+LINKAGE_JOINTS = (C.BOOM_JOINT, C.BUCKET_JOINT, C.BELL_CRANK_JOINT, C.TILT_LINK_JOINT)
+
+
+def bucket_pose_scale(model: mujoco.MjModel) -> float:
+    """How much longer this machine's cylinders are than the 14-t machine's (the linkage's
+    length scale), read from the lift cylinder's stroke."""
+    return float(model.actuator_actrange[model.actuator(C.LIFT_ACTUATOR).id][1]) / LIFT_STROKE_MAX
+
+
+def bucket_pose(model: mujoco.MjModel, pose: str) -> tuple[float, float]:
+    """(lift, tilt) cylinder lengths of ``pose`` on this machine [m]."""
+    k = bucket_pose_scale(model)
+    lift, tilt = BUCKET_POSES[pose]
+    return lift * k, tilt * k
+
+
 def _apply(spec: mujoco.MjSpec, cfg: LhdCfg) -> None:
-    r, half_track = cfg.wheel_radius, cfg.track / 2.0
+    r, half_track, half_width = cfg.wheel_radius, cfg.track / 2.0, cfg.tyre_width / 2.0
     axle_x = {"front": cfg.front_axle_to_joint, "rear": -cfg.rear_axle_to_joint}
     for wheel in C.WHEEL_BODIES:
         axle, side = wheel.split("_")[:2]
         spec.body(wheel).pos = [axle_x[axle], half_track if side == "left" else -half_track, 0.0]
-        spec.geom(f"{axle}_{side}_tyre").size = [r, r, TYRE_HALF_WIDTH]
-        spec.geom(f"{axle}_{side}_tyre_vis").size = [r, TYRE_HALF_WIDTH, 0.0]
-        spec.geom(f"{axle}_{side}_rim_vis").size = [RIM_SHARE * r, TYRE_HALF_WIDTH + 0.005, 0.0]
+        spec.geom(f"{axle}_{side}_tyre").size = [r, r, half_width]
+        spec.geom(f"{axle}_{side}_tyre_vis").size = [r, half_width, 0.0]
+        spec.geom(f"{axle}_{side}_rim_vis").size = [RIM_SHARE * r, half_width + 0.005, 0.0]
     spec.site(C.FRONT_AXLE_SITE).pos = [cfg.front_axle_to_joint, 0.0, 0.0]
     spec.site(C.REAR_AXLE_SITE).pos = [-cfg.rear_axle_to_joint, 0.0, 0.0]
     spec.body(C.REAR_FRAME).pos = [0.0, 0.0, r]
@@ -84,7 +214,8 @@ def _apply(spec: mujoco.MjSpec, cfg: LhdCfg) -> None:
     artic = spec.actuator(C.ARTICULATION_ACTUATOR)
     artic.ctrlrange = [-rate, rate]
     artic.actrange = [-gmax, gmax]
-    spec.joint(C.ARTICULATION_JOINT).range = [-cfg.articulation_max, cfg.articulation_max]
+    gjoint = cfg.articulation_max if spec.compiler.degree else gmax  # the file's angle unit
+    spec.joint(C.ARTICULATION_JOINT).range = [-gjoint, gjoint]
     for name in (C.LIFT_ACTUATOR, C.TILT_ACTUATOR):
         spec.actuator(name).ctrlrange = [-cfg.cylinder_rate, cfg.cylinder_rate]
 
@@ -92,7 +223,7 @@ def _apply(spec: mujoco.MjSpec, cfg: LhdCfg) -> None:
 def reset_actuator_state(model: mujoco.MjModel, data: mujoco.MjData, pose: str = "carry") -> None:
     """Set the activations to a machine at rest, straight, with the bucket in ``pose``."""
     ids = ActuatorIds.of(model)
-    lift, tilt = BUCKET_POSES[pose]
+    lift, tilt = bucket_pose(model, pose)
     data.act[ids.drive_act] = 0.0
     data.act[ids.articulation_act] = 0.0
     data.act[ids.lift_act] = lift
