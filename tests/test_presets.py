@@ -129,3 +129,46 @@ def test_articulation_limit_is_the_presets(name: str) -> None:
     m = lhd_spec(cfg).compile()
     lim = m.jnt_range[m.joint(C.ARTICULATION_JOINT).id][1]
     assert lim == pytest.approx(math.radians(cfg.articulation_max))
+
+
+# --- where a machine is chosen ------------------------------------------------------------------
+
+
+def test_experiment_names_a_machine(tmp_path) -> None:
+    from lhd_mujoco.learning.experiment import load_experiment
+
+    assert load_experiment(None, ["env.lhd=lhd_18t"]).env.lhd == PRESETS["lhd_18t"]
+    toml = tmp_path / "e.toml"
+    toml.write_text('[env.lhd]\npreset = "lhd_10t"\npayload = 10000.0\n')
+    cfg = load_experiment(toml).env.lhd
+    assert cfg == LhdCfg(**{**PRESETS["lhd_10t"].__dict__, "payload": 10000.0})
+    assert load_experiment(None).env.lhd == PRESETS["lhd_14t"]
+    with pytest.raises(ValueError, match="unknown machine"):
+        load_experiment(None, ["env.lhd=lhd_99t"])
+
+
+def test_every_command_that_chooses_a_machine_takes_machine() -> None:
+    from lhd_mujoco.cli.main import build_parser
+
+    parser = build_parser()
+    for argv in (
+        ["train", "--config", "x", "--machine", "lhd_3t"],
+        ["drive", "--machine", "lhd_3t"],
+        ["sim", "--machine", "lhd_3t"],
+        ["scene", "export", "--scenario", "x", "-o", "x.xml", "--machine", "lhd_3t"],
+    ):
+        assert parser.parse_args(argv).machine == "lhd_3t", argv
+    with pytest.raises(SystemExit):
+        parser.parse_args(["sim", "--machine", "lhd_99t"])
+
+
+def test_scene_export_of_a_machine(tmp_path) -> None:
+    from lhd_mujoco.cli.main import main
+
+    out = tmp_path / "scene.xml"
+    argv = ["scene", "export", "--scenario", "intersection", "-o", str(out), "--machine", "lhd_3t"]
+    assert main(argv) == 0
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert m.geom(C.TYRE_GEOMS[0]).size[0] == pytest.approx(PRESETS["lhd_3t"].wheel_radius)
+    lhd = m.body_subtreemass[m.body(C.REAR_FRAME).id]
+    assert lhd == pytest.approx(PRESETS["lhd_3t"].operating_mass, rel=1e-5)

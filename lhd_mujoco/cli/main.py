@@ -15,6 +15,26 @@ def _fail(command: str, message: str) -> int:
     return 2
 
 
+def _machine(args: argparse.Namespace):
+    """The ``--machine`` preset (an :class:`LhdCfg`), or ``None`` when not given."""
+    from lhd_mujoco.machine.presets import machine
+
+    return None if getattr(args, "machine", None) is None else machine(args.machine)
+
+
+def _add_machine(parser: argparse.ArgumentParser, default: str | None = None) -> None:
+    from lhd_mujoco.machine.presets import PRESETS
+
+    parser.add_argument(
+        "--machine",
+        choices=sorted(PRESETS),
+        default=default,
+        help="the machine class (lhd_mujoco/machine/presets.py; default "
+        + (default or "the config's, lhd_14t unless set")
+        + ")",
+    )
+
+
 def _sim(args: argparse.Namespace) -> int:
     import mujoco
 
@@ -25,10 +45,14 @@ def _sim(args: argparse.Namespace) -> int:
 
     tunnel = procedural.t_junction() if args.tunnel == "t_junction" else procedural.straight_drift()
     route = procedural.route_xy(tunnel)
-    print(f"lhd sim: driving the LHD along the {tunnel.name} route ({args.speed:g} m/s cap)")
-    report = drive_route(tunnel, route, speed=args.speed)
+    lhd = _machine(args)
+    print(
+        f"lhd sim: driving the {lhd.preset} LHD along the {tunnel.name} route"
+        f" ({args.speed:g} m/s cap)"
+    )
+    report = drive_route(tunnel, route, speed=args.speed, lhd=lhd)
     print("\n".join("  " + line for line in report.lines()))
-    model = build_scene(tunnel, Pose(*tunnel.start))
+    model = build_scene(tunnel, Pose(*tunnel.start), lhd)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     out = Path(args.out) / f"sim_{tunnel.name}.png"
@@ -51,7 +75,10 @@ def _train(args: argparse.Namespace) -> int:
         else:
             if not args.config:
                 return _fail("train", "give --config FILE (or --resume RUN)")
-            cfg = load_experiment(args.config, args.overrides)
+            overrides = list(args.overrides)
+            if args.machine:
+                overrides.append(f"env.lhd={args.machine}")  # a name, resolved like env.scenario
+            cfg = load_experiment(args.config, overrides)
             root = Path(args.out) if args.out else paths.RUNS_DIR / cfg.name
         print(
             f"lhd train: {cfg.name} ({cfg.algorithm}, {cfg.episodes} episodes, seed {cfg.seed})"
@@ -131,6 +158,7 @@ def _drive(args: argparse.Namespace) -> int:
             scenario=args.scenario,
             action_set=args.action_set,
             reward=reward_config(args.reward),
+            lhd=_machine(args),
             render_mode="human",
         )
     except ValueError as e:
@@ -176,7 +204,7 @@ def _scene_export(args: argparse.Namespace) -> int:
     from lhd_mujoco.util.atomic import atomic_write_text
 
     try:
-        cfg = EnvCfg(scenario=scenario_config(args.scenario))
+        cfg = EnvCfg(scenario=scenario_config(args.scenario), lhd=_machine(args))
         scenario = resolve_scenario(cfg.scenario)
         spec = scene_spec(
             scenario.tunnel,
@@ -212,12 +240,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     export.add_argument("--scenario", required=True, help="a bundled name or a TOML file")
     export.add_argument("-o", "--output", required=True, help="the MJCF file to write")
+    _add_machine(export, "lhd_14t")
     export.set_defaults(func=_scene_export)
 
     sim = sub.add_parser("sim", help="drive the LHD headless along a route and print measurements")
     sim.add_argument("--tunnel", choices=["t_junction", "straight"], default="t_junction")
     sim.add_argument("--speed", type=float, default=1.6, help="speed cap [m/s]")
     sim.add_argument("--out", default=str(paths.RUNS_DIR / "sim"), help="folder for the PNG")
+    _add_machine(sim, "lhd_14t")
     sim.set_defaults(func=_sim)
 
     tr = sub.add_parser("train", help="train DQN or TCB-DQN headless")
@@ -231,6 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", help="run folder (default runs/<name>)")
     tr.add_argument("--resume", metavar="RUN", help="continue the run in this folder")
     tr.add_argument("--force", action="store_true", help="replace an existing run folder")
+    _add_machine(tr)
     tr.add_argument(
         "--rerun",
         default=None,
@@ -279,6 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
     dr.add_argument("--reward", default="eq8")
     dr.add_argument("--seed", type=int, default=0)
     dr.add_argument("--out", default=str(paths.RUNS_DIR / "manual"))
+    _add_machine(dr, "lhd_14t")
     dr.set_defaults(func=_drive)
 
     try:

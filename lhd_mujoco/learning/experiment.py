@@ -11,15 +11,21 @@ from lhd_mujoco import paths
 from lhd_mujoco.config import ExperimentCfg, apply_overrides, from_dict, load_toml
 from lhd_mujoco.envs.rewards import reward_config
 from lhd_mujoco.envs.scenario import scenario_config
+from lhd_mujoco.machine.presets import machine
 
 ALGORITHMS = ("dqn", "tcb_dqn")
 
 
 def _expand_names(tree: dict[str, Any]) -> dict[str, Any]:
-    """Named references: ``env.scenario = "intersection"`` and ``env.reward = "eq9"`` (a name,
-    optionally with a ``[env.reward_overrides]``-style table merged on top)."""
+    """Named references: ``env.scenario = "intersection"``, ``env.reward = "eq9"`` and
+    ``env.lhd = "lhd_18t"`` (a machine preset) — a name, or a table with ``preset = NAME`` and
+    fields merged on top (``[env.lhd] preset = "lhd_10t"  payload = 10000.0``)."""
     env = tree.get("env", {})
-    for key, loader in (("scenario", scenario_config), ("reward", reward_config)):
+    for key, loader in (
+        ("scenario", scenario_config),
+        ("reward", reward_config),
+        ("lhd", machine),
+    ):
         value = env.get(key)
         if isinstance(value, str):
             env[key] = dataclasses.asdict(loader(value))
