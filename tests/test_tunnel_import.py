@@ -162,7 +162,7 @@ def test_quality_thresholds(name, straight, intersection):
     assert q["fidelity"]["p95"] <= 0.30
     assert q["leaks"]["leaking"] == 0 and q["leaks"]["escaping_scanned_surface"] == 0
     assert q["leaks"]["ends_closed"] == q["leaks"]["ends"] >= 2
-    assert set(q["clearance"]["vehicles"]) == {"lhd"}
+    assert set(q["clearance"]["vehicles"]) == {"lhd_3t", "lhd_10t", "lhd_14t", "lhd_18t"}
     assert q["clearance"]["placements"] > 10 and q["clearance"]["touching"] == 0
     assert q["surface_to_scan"]["median"] < 0.05
     assert result.quality_passed
