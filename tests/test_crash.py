@@ -7,6 +7,7 @@ decision; torn or damaged logs are told apart; a second trainer on a run folder 
 from __future__ import annotations
 
 import gzip
+import io
 import json
 import logging
 import os
@@ -72,6 +73,19 @@ def rewards_by_decision(path: Path) -> dict[int, float]:
     return out
 
 
+def _inside_largest_record(data: bytes) -> int:
+    """A byte in the middle of the data of a checkpoint's largest zip record: damage there is
+    damage to the state (the middle of the file may fall on alignment padding, which no CRC
+    covers and which does not change what loads)."""
+    import zipfile
+
+    info = max(zipfile.ZipFile(io.BytesIO(data)).infolist(), key=lambda i: i.compress_size)
+    off = info.header_offset
+    start = off + 30 + int.from_bytes(data[off + 26 : off + 28], "little")
+    start += int.from_bytes(data[off + 28 : off + 30], "little")
+    return start + info.compress_size // 2
+
+
 def same(a, b) -> bool:
     """Deep equality of checkpoint states (tensors, replay memory, RNG states, optimizer)."""
     if isinstance(a, torch.Tensor):
@@ -118,7 +132,7 @@ def test_killed_at_every_point_resumes_identically(reference: Run, tmp_path, cap
     # then the newest checkpoint is damaged on disk: reported, and the previous one is used
     newest = run.latest_checkpoint()
     data = bytearray(newest.read_bytes())
-    data[len(data) // 2] ^= 0xFF
+    data[_inside_largest_record(bytes(data))] ^= 0xFF
     newest.write_bytes(bytes(data))
     with caplog.at_level(logging.WARNING, logger="lhd_mujoco.recording.runs"):
         assert lhd(["train", "--resume", str(root), "--rerun", "file"]) == 0
