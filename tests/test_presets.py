@@ -14,8 +14,9 @@ from lhd_mujoco import names as C
 from lhd_mujoco.config import LhdCfg
 from lhd_mujoco.machine.drive import Drive, DriveCommand
 from lhd_mujoco.machine.envelope import envelope, import_params
+from lhd_mujoco.machine.generate import generated, preset_xml
 from lhd_mujoco.machine.lhd import LhdHandles, lhd_spec, machine_xml, zbar_loop_violation
-from lhd_mujoco.machine.presets import PRESETS, PUBLISHED, generated, machine, preset_xml
+from lhd_mujoco.machine.presets import PRESETS, PUBLISHED, machine
 from lhd_mujoco.machine.scene import Pose, build_scene
 from tests.conftest import fresh
 from tests.test_kinematics import circle_radius

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lhd_mujoco.machine.presets import generated, preset_xml, write_presets
+from lhd_mujoco.machine.generate import generated, preset_xml, write_presets
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,6 +14,7 @@ import numpy as np
 from lhd_mujoco import names as C
 from lhd_mujoco.config import LhdCfg
 from lhd_mujoco.machine.lhd import lhd_spec
+from lhd_mujoco.machine.presets import PRESETS
 from lhd_mujoco.tunnel.params import ImportParams, VehicleEnvelope
 
 
@@ -60,8 +61,6 @@ def import_params(
 ) -> ImportParams:
     """``params`` (default: the defaults) with the clearance checked for ``machines`` (default:
     every machine class of :data:`~lhd_mujoco.machine.presets.PRESETS`, named by preset)."""
-    from lhd_mujoco.machine.presets import PRESETS
-
     params = params or ImportParams()
     machines = machines or PRESETS
     vehicles = tuple(envelope(cfg, name) for name, cfg in machines.items())

@@ -21,6 +21,7 @@ import numpy as np
 from lhd_mujoco import names as C
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg
+from lhd_mujoco.machine.presets import PRESETS
 
 #: Rim radius as a share of the tyre radius (visual only).
 RIM_SHARE = 0.57
@@ -75,8 +76,6 @@ def machine_xml(preset: str) -> Path:
 def lhd_spec(cfg: LhdCfg | None = None) -> mujoco.MjSpec:
     """The LHD as an MjSpec (no world, no floor) with ``cfg`` applied: the MJCF of
     ``cfg.preset``, rescaled only where ``cfg`` departs from that preset's frame scales or mass."""
-    from lhd_mujoco.machine.presets import PRESETS
-
     cfg = cfg or LhdCfg()
     base = PRESETS.get(cfg.preset)
     if base is None:
