@@ -84,7 +84,8 @@ def test_envelope_matches_the_published_outline(name: str) -> None:
 
 def test_import_checks_clearance_for_every_class() -> None:
     vehicles = import_params().quality.vehicles
-    assert [v.name for v in vehicles] == list(PRESETS)
+    assert vehicles[0].name == "lhd_14t"  # the summary's figures are the default's
+    assert sorted(v.name for v in vehicles) == sorted(PRESETS)
     widths = {v.name: v.width for v in vehicles}
     assert widths["lhd_3t"] < widths["lhd_10t"] < widths["lhd_14t"] < widths["lhd_18t"]
 

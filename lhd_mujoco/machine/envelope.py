@@ -60,9 +60,11 @@ def import_params(
     params: ImportParams | None = None, machines: dict[str, LhdCfg] | None = None
 ) -> ImportParams:
     """``params`` (default: the defaults) with the clearance checked for ``machines`` (default:
-    every machine class of :data:`~lhd_mujoco.machine.presets.PRESETS`, named by preset)."""
+    every machine class of :data:`~lhd_mujoco.machine.presets.PRESETS`, named by preset, the
+    default machine first: the clearance summary's top-level figures are the first machine's)."""
     params = params or ImportParams()
-    machines = machines or PRESETS
+    default = LhdCfg().preset
+    machines = machines or {default: PRESETS[default], **PRESETS}
     vehicles = tuple(envelope(cfg, name) for name, cfg in machines.items())
     return dataclasses.replace(
         params, quality=dataclasses.replace(params.quality, vehicles=vehicles)
