@@ -36,55 +36,22 @@ import rerun as rr
 from lhd_mujoco import names as C
 from lhd_mujoco.envs.history import StepRecord
 from lhd_mujoco.machine.scene import tunnel_geom_name
+from lhd_mujoco.util.mjgeom import world_triangles
 
 APP_ID = "lhd_mujoco"
 DRIVER_COLORS = {"follower": (40, 110, 230), "agent": (245, 190, 20)}
 HIT, MISS = (255, 120, 0), (150, 150, 150)
 
 
-def _box_mesh(half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
-    faces = np.array(
-        [
-            [0, 1, 3],
-            [0, 3, 2],
-            [4, 6, 7],
-            [4, 7, 5],
-            [0, 4, 5],
-            [0, 5, 1],
-            [2, 3, 7],
-            [2, 7, 6],
-            [0, 2, 6],
-            [0, 6, 4],
-            [1, 5, 7],
-            [1, 7, 3],
-        ]
-    )
-    return corners, faces
-
-
 def tunnel_mesh(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
     """World-frame vertices and triangles of the tunnel's radar surfaces (what the rays see)."""
-    verts, faces, offset = [], [], 0
-    for g in range(model.ngeom):
-        if not tunnel_geom_name(model, g).startswith(C.TUNNEL_RADAR_PREFIX):
-            continue
-        rot, pos = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
-        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
-            mid = model.geom_dataid[g]
-            va, vn = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
-            fa, fn = model.mesh_faceadr[mid], model.mesh_facenum[mid]
-            v, f = model.mesh_vert[va : va + vn], model.mesh_face[fa : fa + fn]
-        elif model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
-            v, f = _box_mesh(model.geom_size[g])
-        else:
-            continue
-        verts.append(v @ rot.T + pos)
-        faces.append(f + offset)
-        offset += len(v)
-    if not verts:
-        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int32)
-    return np.vstack(verts), np.vstack(faces).astype(np.int32)
+    radar = [
+        g
+        for g in range(model.ngeom)
+        if tunnel_geom_name(model, g).startswith(C.TUNNEL_RADAR_PREFIX)
+    ]
+    verts, faces = world_triangles(model, data, np.array(radar, dtype=np.int64))
+    return verts, faces.astype(np.int32)
 
 
 class Recorder:

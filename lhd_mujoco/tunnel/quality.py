@@ -30,6 +30,7 @@ import numpy as np
 from lhd_mujoco import names as C
 from lhd_mujoco.tunnel.params import QualityParams, VehicleEnvelope
 from lhd_mujoco.tunnel.topology import Route, RouteGraph
+from lhd_mujoco.util.mjgeom import world_triangles
 
 #: Ray origins closer than this to the scanned surface [m] (or inside something standing in
 #: the drift) are skipped: the figures are measured from the open space.
@@ -83,7 +84,7 @@ class RayCaster:
         radar = np.flatnonzero(self.model.geom_group == C.RADAR_GEOM_GROUP)
         self._scenes = {}
         for key, geoms in (("scan", radar), ("collision", self.collision)):
-            v, f = _world_triangles(self.model, self.data, geoms)
+            v, f = world_triangles(self.model, self.data, geoms)
             scene = o3d.t.geometry.RaycastingScene()
             if len(f):
                 scene.add_triangles(
@@ -113,46 +114,6 @@ class RayCaster:
         if normals is not None:
             normals.reshape(-1, 3)[:] = ans["primitive_normals"].numpy()
         return np.where(np.isfinite(t) & (t <= cutoff), t, np.nan)
-
-
-def _world_triangles(
-    model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """World vertices (V, 3) and triangles (T, 3) of the mesh and height-field geoms."""
-    verts, faces, n = [], [], 0
-    for g in geoms:
-        pos, mat = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
-        gtype = model.geom_type[g]
-        if gtype == mujoco.mjtGeom.mjGEOM_MESH:
-            m = model.geom_dataid[g]
-            v0, nv = model.mesh_vertadr[m], model.mesh_vertnum[m]
-            f0, nf = model.mesh_faceadr[m], model.mesh_facenum[m]
-            local = model.mesh_vert[v0 : v0 + nv].astype(np.float64)
-            tri = model.mesh_face[f0 : f0 + nf].astype(np.int64)
-        elif gtype == mujoco.mjtGeom.mjGEOM_HFIELD:
-            h = model.geom_dataid[g]
-            nrow, ncol = model.hfield_nrow[h], model.hfield_ncol[h]
-            sx, sy, sz, _ = model.hfield_size[h]
-            a = model.hfield_adr[h]
-            elev = model.hfield_data[a : a + nrow * ncol].reshape(nrow, ncol).astype(np.float64)
-            xs = np.linspace(-sx, sx, ncol)
-            ys = np.linspace(-sy, sy, nrow)
-            gx, gy = np.meshgrid(xs, ys)
-            local = np.column_stack([gx.ravel(), gy.ravel(), elev.ravel() * sz])
-            r, c = np.mgrid[0 : nrow - 1, 0 : ncol - 1]
-            i00 = (r * ncol + c).ravel()
-            i01, i10, i11 = i00 + 1, i00 + ncol, i00 + ncol + 1
-            tri = np.concatenate(
-                [np.column_stack([i00, i01, i11]), np.column_stack([i00, i11, i10])]
-            )
-        else:
-            continue
-        verts.append(local @ mat.T + pos)
-        faces.append(tri + n)
-        n += len(local)
-    if not faces:
-        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
-    return np.concatenate(verts), np.concatenate(faces)
 
 
 def stations(graph: RouteGraph, spacing: float) -> list[tuple[np.ndarray, np.ndarray, int]]:
