@@ -34,6 +34,7 @@ COLLISION_CLASS = "collision"
 
 # --- tendons, actuators, equality -----------------------------------------------------------
 DRIVE_TENDON = "drive"
+DIFFERENTIAL_TENDONS = ("front_differential", "rear_differential", "centre_differential")
 LIFT_CYLINDER = "lift_cylinder"
 TILT_CYLINDER = "tilt_cylinder"
 DRIVE_ACTUATOR = "drive"

@@ -103,3 +103,31 @@ def test_paper_actions(flat_model) -> None:
     assert np.isfinite(d.qpos).all()
     assert not any(d.warning[i].number for i in range(len(d.warning)))
     mujoco.mj_forward(m, d)
+
+
+@pytest.mark.parametrize("coupled", [True, False])
+def test_a_wheel_in_the_air_does_not_take_the_drive(coupled: bool) -> None:
+    """The limited-slip differentials: with the front right tyre off the ground (its contact
+    switched off) the machine still drives at the commanded speed; with the couplings removed
+    (open differentials, the drive's equal torque to every wheel) the free wheel spins up and
+    the machine barely moves."""
+    from lhd_mujoco import names as C
+    from lhd_mujoco.machine.scene import Pose, build_scene
+
+    m = build_scene(None, Pose(0.0, 0.0, 0.0))
+    tyre = m.geom(C.TYRE_GEOMS[1]).id
+    m.geom_contype[tyre] = m.geom_conaffinity[tyre] = 0
+    if not coupled:
+        for name in C.DIFFERENTIAL_TENDONS:
+            m.tendon_damping[m.tendon(name).id] = 0.0
+    d = fresh(m)
+    h = LhdHandles(m, LhdCfg())
+    Drive(m).run(m, d, DriveCommand(speed=1.5), 4.0)
+    wheel = [float(d.qvel[m.jnt_dofadr[m.joint(n).id]]) for n in C.WHEEL_JOINTS]
+    speed = h.front_axle_speed(m, d)
+    if coupled:
+        assert speed == pytest.approx(1.5, rel=0.1)
+        assert wheel[1] < 1.5 * np.mean([wheel[0], wheel[2], wheel[3]])
+    else:
+        assert speed < 0.4 * 1.5
+        assert wheel[1] > 3.0 * np.mean([wheel[0], wheel[2], wheel[3]])

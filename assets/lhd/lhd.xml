@@ -195,6 +195,24 @@
       <joint joint="rear_left_wheel" coef="0.25"/>
       <joint joint="rear_right_wheel" coef="0.25"/>
     </fixed>
+    <!-- limited-slip differentials (viscous couplings): torque from the faster to the slower
+         wheel of each axle, and between the axles, in proportion to their speed difference,
+         so a wheel off the ground cannot take all the drive; turning (a few tenths of a rad/s
+         between the wheels) costs a little -->
+    <fixed name="front_differential" damping="40000">
+      <joint joint="front_left_wheel" coef="1"/>
+      <joint joint="front_right_wheel" coef="-1"/>
+    </fixed>
+    <fixed name="rear_differential" damping="40000">
+      <joint joint="rear_left_wheel" coef="1"/>
+      <joint joint="rear_right_wheel" coef="-1"/>
+    </fixed>
+    <fixed name="centre_differential" damping="40000">
+      <joint joint="front_left_wheel" coef="0.5"/>
+      <joint joint="front_right_wheel" coef="0.5"/>
+      <joint joint="rear_left_wheel" coef="-0.5"/>
+      <joint joint="rear_right_wheel" coef="-0.5"/>
+    </fixed>
     <spatial name="lift_cylinder" width="0.08" rgba="0.15 0.15 0.15 1">
       <site site="lift_base"/>
       <site site="lift_rod"/>

@@ -25,9 +25,6 @@ import numpy as np
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg, PointRef, ScenarioCfg, from_dict, load_toml
 
-#: The machine classes a placement can be checked for (``--machine``; or a TOML of LhdCfg keys).
-MACHINES = {"lhd": LhdCfg}
-
 
 def _fail(command: str, message: str) -> int:
     print(f"lhd scenario {command}: error: {message}", file=sys.stderr)
@@ -35,13 +32,19 @@ def _fail(command: str, message: str) -> int:
 
 
 def machine_config(name: str) -> LhdCfg:
-    if name in MACHINES:
-        return MACHINES[name]()
+    """A machine preset by name (``lhd`` is the default class, ``lhd_14t``) or a TOML file of
+    :class:`LhdCfg` keys."""
+    from lhd_mujoco.machine.presets import PRESETS
+
+    if name == "lhd":
+        return LhdCfg()
+    if name in PRESETS:
+        return PRESETS[name]
     path = Path(name)
     if path.suffix == ".toml":
         return from_dict(LhdCfg, load_toml(path), where=str(path))
     raise ValueError(
-        f"--machine {name}: unknown machine (known: {sorted(MACHINES)} or a TOML file)"
+        f"--machine {name}: unknown machine (known: {sorted(PRESETS)}, lhd or a TOML file)"
     )
 
 
@@ -62,14 +65,16 @@ class Placer:
         from lhd_mujoco.envs.tunnel_env import _yaw_pitch_quat
         from lhd_mujoco.machine.lhd import reset_actuator_state
 
-        env = self.env
-        m, d, cfg = env.model, env.data, env.cfg
+        env, cfg = self.env, self.env.cfg
         at = dataclasses.replace(
             self.scenario,
             start=np.array([front_axle_xy[0], front_axle_xy[1], z], dtype=float),
             start_yaw=yaw,
         )
         pose, pitch = at.start_pose(cfg.lhd), at.start_pitch(cfg.lhd)
+        if env.tiles is not None:  # the hulls around this placement, as reset would load them
+            env._enter_tile(env.tiles.key((pose.x, pose.y)))
+        m, d = env.model, env.data
         mujoco.mj_resetData(m, d)
         adr = env.handles.root_qpos
         d.qpos[adr : adr + 3] = [pose.x, pose.y, pose.z + cfg.lhd.wheel_radius]
@@ -284,7 +289,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     new.add_argument(
         "--via", type=int, action="append", default=[], help="node passed (repeatable, in order)"
     )
-    new.add_argument("--machine", default="lhd", help="machine class to check (lhd, or a TOML)")
+    new.add_argument(
+        "--machine",
+        default="lhd",
+        help="machine class to check (a preset such as lhd_3t; lhd = lhd_14t; or a TOML)",
+    )
     new.add_argument("--start-s", type=float, default=0.0, help="start this far from N [m]")
     new.add_argument("--step", type=float, default=0.5, help="start search step [m]")
     new.add_argument("--goal-back", type=float, default=4.0, help="goal this far before M [m]")

@@ -156,6 +156,9 @@ def scale_machine(
         elif joint.name in C.WHEEL_JOINTS:
             joint.damping = joint.damping * mass * wheel**2
             joint.armature = joint.armature * mass * wheel**2
+    for name in C.DIFFERENTIAL_TENDONS:  # the couplings' torque follows the drive's
+        tendon = spec.tendon(name)
+        tendon.damping = tendon.damping * mass * wheel**2
     gains = {
         C.DRIVE_ACTUATOR: (mass * wheel**2, mass * wheel),
         C.ARTICULATION_ACTUATOR: (length2, length2),

@@ -94,6 +94,32 @@ def _nan_median_filter(values: np.ndarray, size: int) -> np.ndarray:
         return ndimage.generic_filter(values, np.nanmedian, size=size, mode="constant", cval=np.nan)
 
 
+#: Height slices of the wall band for the coverage test [m].
+COVERAGE_SLICE = 0.2
+
+
+def _solid_columns(
+    raster: Raster, xy: np.ndarray, h: np.ndarray, params: FloorParams
+) -> np.ndarray:
+    """(ny, nx) bool: cells whose band points (with the 8 neighbours') fill at least
+    ``wall_coverage`` of the wall band's height slices from the band's foot up to their
+    highest point (see ``FloorParams.wall_coverage``)."""
+    lo, hi = params.wall_band
+    n = max(1, round((hi - lo) / COVERAGE_SLICE))
+    if params.wall_coverage <= 0.0 or not len(h):
+        return np.ones(raster.shape, dtype=bool)
+    ok = raster.inside(xy)
+    iy, ix = raster.index(xy[ok])
+    k = np.clip(((h[ok] - lo) / (hi - lo) * n).astype(np.int64), 0, n - 1)
+    occupied = np.zeros((*raster.shape, n), dtype=bool)
+    occupied[iy, ix, k] = True
+    occupied = ndimage.maximum_filter(occupied, size=(3, 3, 1))
+    # from the band's foot up to the column's highest point: a low solid block fills its
+    # own height, a sparse trace does not
+    top = n - np.argmax(occupied[:, :, ::-1], axis=2)
+    return occupied.sum(axis=2) >= params.wall_coverage * top
+
+
 def estimate_floor(
     points: np.ndarray, normals: np.ndarray, params: FloorParams, path: str = "scan"
 ) -> FloorModel:
@@ -156,10 +182,14 @@ def estimate_floor(
         )
     band = (h > params.wall_band[0]) & (h < params.wall_band[1]) & ~clutter
     walls_all = raster.count(xy[band]) > 0
+    solid = _solid_columns(raster, xy[band], h[band], params) & walls_all
     walls = remove_small(
-        walls_all, int(params.min_obstacle_area / params.cell**2) + 1, structure=np.ones((3, 3))
+        solid, int(params.min_obstacle_area / params.cell**2) + 1, structure=np.ones((3, 3))
     )
-    clutter |= band & interior[iy, ix] & walls_all[iy, ix] & ~walls[iy, ix]
+    # the traces that are no surface (people, the operator, dust) in the interior; wall points
+    # a cell off a solid column stay (a wall's surface straddles cells)
+    near_wall = ndimage.binary_dilation(walls, np.ones((3, 3), dtype=bool))
+    clutter |= band & interior[iy, ix] & ~near_wall[iy, ix]
     free = domain & ~ndimage.binary_dilation(walls, disk(1.0))
     free = ndimage.binary_opening(free, disk(0.3 * cells_per_m))
     min_cells = int(params.min_area / params.cell**2)
@@ -249,6 +279,42 @@ def standing_clutter(
         )
         if len(out) >= limit:
             break
+    return out
+
+
+def transients(
+    points: np.ndarray, floor: FloorModel, limit: int = 20, gap: float = 1.0
+) -> dict[str, object]:
+    """What the importer removed as traces in the open space (``FloorModel.clutter``: the
+    scanner's operator and people walking through a handheld map, dust): the point count and
+    the stretches they lie in (plan components of the removed points' cells, joined across
+    ``gap`` [m]), largest first (at most ``limit``): ``xy`` (plan centre) [m], ``extent``
+    (plan size x, y) [m], ``top`` (highest point above the floor) [m], ``points``."""
+    pts = points[floor.clutter]
+    out: dict[str, object] = {"points": len(pts), "stretches": []}
+    if not len(pts):
+        return out
+    r = floor.raster
+    cells = r.count(pts[:, :2]) > 0
+    joined = ndimage.binary_dilation(cells, disk(0.5 * gap / r.cell))
+    label, n = ndimage.label(joined, structure=np.ones((3, 3)))
+    iy, ix = r.index(pts)
+    lab = label[iy, ix]
+    h = pts[:, 2] - floor.height_at(pts[:, :2])
+    counts = np.bincount(lab, minlength=n + 1)
+    stretches = []
+    for k in np.argsort(-counts[1:])[:limit] + 1:
+        sel = lab == k
+        lo, hi = pts[sel, :2].min(axis=0), pts[sel, :2].max(axis=0)
+        stretches.append(
+            {
+                "xy": [round(float(v), 2) for v in (lo + hi) / 2],
+                "extent": [round(float(v), 2) for v in hi - lo],
+                "top": round(float(h[sel].max()), 2),
+                "points": int(counts[k]),
+            }
+        )
+    out["stretches"] = stretches
     return out
 
 

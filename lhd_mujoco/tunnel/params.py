@@ -112,6 +112,13 @@ class FloorParams:
     min_obstacle_area: float = 0.5
     """Things standing free at machine height with a smaller plan area [m^2] are clutter
     (the scanner's operator, dust), not obstacles: removed."""
+    wall_coverage: float = 0.6
+    """A plan cell is wall or obstacle when its points (with its 8 neighbours') fill at least
+    this share of the ``wall_band``'s 0.2 m height slices from the band's foot up to their
+    highest point: rock, parked equipment and a low block are seen as surfaces from the floor
+    up, while the scanner's operator and people walking through a
+    handheld map leave sparse traces in the open space (removed as clutter, listed in the
+    manifest's ``floor.transients``). 0 counts any point (every trace stays, as rock)."""
     edge_margin: float = 0.3
     """Real floor points within this distance [m] of a wall are kept (the wall foot)."""
     min_area: float = 15.0

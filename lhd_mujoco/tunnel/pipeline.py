@@ -300,6 +300,7 @@ def _run(
         )
         info["footprint_m2"] = round(floor.area, 1)
         clutter = _floor.standing_clutter(pts, floor, params.floor)
+        traces = _floor.transients(pts, floor)
         info["clutter_left"] = len(clutter)
     with steps.step("surface") as info:
         volume, flat_normals = _mesh.build_volume(flat, flat_normals, floor, params.surface, path)
@@ -391,6 +392,11 @@ def _run(
             "clutter_note": "things standing on the drifts' floor taller than "
             "floor.max_debris_height that the flattening leaves (obstacles): plan centre and "
             "floor height (xyz, m), height above the floor (m), plan area (m^2), largest first",
+            "transients": traces,
+            "transients_note": "traces removed from the open space (floor.wall_coverage, "
+            "floor.clutter_points): the scanner's operator and people walking through a "
+            "handheld map, dust; the stretches they lie in: plan centre and size (m), highest "
+            "point above the floor (m), points",
             "height_range_m": [
                 round(float(floor.height[floor.domain].min()), 3),
                 round(float(floor.height[floor.domain].max()), 3),

@@ -157,6 +157,20 @@
       <joint joint="rear_left_wheel" coef="0.25"/>
       <joint joint="rear_right_wheel" coef="0.25"/>
     </fixed>
+    <fixed name="front_differential" damping="3443.87" springlength="0">
+      <joint joint="front_left_wheel" coef="1"/>
+      <joint joint="front_right_wheel" coef="-1"/>
+    </fixed>
+    <fixed name="rear_differential" damping="3443.87" springlength="0">
+      <joint joint="rear_left_wheel" coef="1"/>
+      <joint joint="rear_right_wheel" coef="-1"/>
+    </fixed>
+    <fixed name="centre_differential" damping="3443.87" springlength="0">
+      <joint joint="front_left_wheel" coef="0.5"/>
+      <joint joint="front_right_wheel" coef="0.5"/>
+      <joint joint="rear_left_wheel" coef="-0.5"/>
+      <joint joint="rear_right_wheel" coef="-0.5"/>
+    </fixed>
     <spatial name="lift_cylinder" width="0.08" rgba="0.15 0.15 0.15 1" springlength="0.814402">
       <site site="lift_base"/>
       <site site="lift_rod"/>
