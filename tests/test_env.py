@@ -220,3 +220,31 @@ def test_a_start_that_touches_the_tunnel_fails_at_reset_naming_the_point() -> No
         env.reset(seed=0)
     assert "y=2.20 m" in str(err.value) and "wall_" in str(err.value)
     make(scenario=STRAIGHT).reset(seed=0)
+
+
+def test_start_noise_redraws_until_the_machine_stands_clear() -> None:
+    """A start noise wide enough to put the machine into the 5 m drift's wall on some draws:
+    reset draws again (from the environment's generator, so seeded) until the start is clear;
+    a start in the wall fails after ``START_DRAWS`` draws, saying so."""
+    from lhd_mujoco.envs.tunnel_env import START_DRAWS
+
+    env = make(scenario=STRAIGHT, start_noise=1.3)
+    ys = []
+    for seed in range(12):
+        env.reset(seed=seed)
+        assert not env.start_clearance().touching
+        ys.append(float(env.data.qpos[env.handles.root_qpos + 1]))
+    again = make(scenario=STRAIGHT, start_noise=1.3)
+    again.reset(seed=5)
+    assert float(again.data.qpos[again.handles.root_qpos + 1]) == ys[5]
+    # the 2.62 m machine in a 5 m drift has 1.19 m each side: some first draws of +-1.3 m
+    # touched (the environment's generator is gymnasium's, seeded at reset)
+    first = [
+        gym.utils.seeding.np_random(seed)[0].uniform(-1.3, 1.3, size=2)[1] for seed in range(12)
+    ]
+    assert max(abs(y) for y in first) > 2.5 - 2.62 / 2
+    assert max(abs(y) for y in ys) < 2.5 - 2.62 / 2
+    start = dataclasses.replace(STRAIGHT.start, xy=(STRAIGHT.start.xy[0], 2.2))  # in the wall
+    stuck = make(scenario=dataclasses.replace(STRAIGHT, start=start), start_noise=0.05)
+    with pytest.raises(ValueError, match=f"{START_DRAWS - 1} other draws of the start noise"):
+        stuck.reset(seed=0)

@@ -118,6 +118,7 @@ def _eval(args: argparse.Namespace) -> int:
             episodes=args.episodes,
             record=not args.no_record,
             scenario=args.scenario,
+            machine=args.machine,
         )
     except (ValueError, FileNotFoundError) as e:
         return _fail("eval", str(e))
@@ -125,6 +126,7 @@ def _eval(args: argparse.Namespace) -> int:
     print()
     print(report.table())
     where = f"eval_{Path(args.scenario).stem}" if args.scenario else "eval"
+    where += f"_{args.machine}" if args.machine else ""
     print(f"\nwritten: {Path(args.run) / where}")
     return 0
 
@@ -278,6 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--scenario",
         help="run the policy on another scenario (a bundled name or a TOML file) -> eval_<name>/",
     )
+    _add_machine(ev)  # another machine class than the run trained with -> eval[_<scenario>]_<name>/
     ev.set_defaults(func=_eval)
 
     rp = sub.add_parser("replay", help="open a recording in rerun, or re-simulate an episode")

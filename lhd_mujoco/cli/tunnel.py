@@ -70,6 +70,13 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     imp.add_argument("--workers", type=int, default=None, help="processes (0: one per core)")
     imp.add_argument("--force", action="store_true", help="import again even if cached")
     imp.add_argument(
+        "--machine",
+        action="append",
+        default=[],
+        help="machine class whose clearance is checked (a preset; repeatable, the first one's "
+        "figures head the summary; default: every class)",
+    )
+    imp.add_argument(
         "--strict",
         action="store_true",
         help="a failed quality check is an error (exit 2, nothing written)",
@@ -140,8 +147,17 @@ def cmd_import(args: argparse.Namespace) -> int:
     """``lhd tunnel import``."""
     from lhd_mujoco.tunnel.pipeline import import_tunnel
 
+    machines = None
+    if args.machine:
+        from lhd_mujoco.machine.presets import machine
+
+        try:
+            machines = {name: machine(name) for name in args.machine}
+        except ValueError as err:
+            print(f"lhd tunnel import: error: --machine: {err}", file=sys.stderr)
+            return 2
     try:
-        params = import_params(load_params(args.preset, _overrides(args)))
+        params = import_params(load_params(args.preset, _overrides(args)), machines)
         result = import_tunnel(
             args.scan,
             args.out,

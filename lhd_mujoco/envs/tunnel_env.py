@@ -48,6 +48,8 @@ from lhd_mujoco.machine.scene import ContactClassifier, StartClearance, build_sc
 
 #: Physics time the machine is left to settle on its tyres at reset [s].
 SETTLE_TIME = 0.2
+#: Draws of the start noise tried for a start clear of the tunnel before reset fails.
+START_DRAWS = 20
 #: The drivers a step can have: the agent's action, or the wall-follower's (Algorithm 1).
 AGENT, FOLLOWER = "agent", "follower"
 
@@ -185,35 +187,22 @@ class LhdTunnelEnv(gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         cfg = self.cfg
-        adr = self.handles.root_qpos
-        qpos = self._root_qpos0.copy()
-        pitch = self.scenario.start_pitch(cfg.lhd)
-        if pitch:  # stand on the sloping floor: the yaw, then the pitch about the body's y axis
-            yaw = self.scenario.start_yaw
-            qpos[3:7] = _yaw_pitch_quat(yaw, pitch)
-        if cfg.start_noise > 0 or cfg.start_yaw_noise > 0:
-            yaw0 = self.scenario.start_yaw
-            dx, dy = self.np_random.uniform(-cfg.start_noise, cfg.start_noise, size=2)
-            dyaw = math.radians(self.np_random.uniform(-cfg.start_yaw_noise, cfg.start_yaw_noise))
-            qpos[0] += dx * math.cos(yaw0) - dy * math.sin(yaw0)
-            qpos[1] += dx * math.sin(yaw0) + dy * math.cos(yaw0)
-            yaw = yaw0 + dyaw
-            qpos[3:7] = _yaw_pitch_quat(yaw, pitch)
-        if self.tiles is not None:
-            self._enter_tile(self.tiles.key(qpos[:2]))
-        m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
-        d.qpos[adr : adr + 7] = qpos
-        reset_actuator_state(m, d)
-        mujoco.mj_forward(m, d)
-        clear = self.start_clearance()
+        noisy = cfg.start_noise > 0 or cfg.start_yaw_noise > 0
+        for _ in range(START_DRAWS if noisy else 1):
+            qpos = self._start_qpos(noisy)
+            clear = self._place(qpos)
+            if not clear.touching:
+                break
         if clear.touching:
+            where = f" (and in {START_DRAWS - 1} other draws of the start noise)" if noisy else ""
             raise ValueError(
                 f"scenario in {self.cfg.scenario.tunnel}: the machine at its start (hinge at "
-                f"x={qpos[0]:.2f}, y={qpos[1]:.2f} m) touches the tunnel ({clear.describe()}); "
-                "move the scenario's start (its start.along distance, or start.xy) to where the "
-                "drift is wide enough; `lhd tunnel info MESHDIR` lists where each machine fits"
+                f"x={qpos[0]:.2f}, y={qpos[1]:.2f} m){where} touches the tunnel "
+                f"({clear.describe()}); move the scenario's start (its start.along distance, or "
+                "start.xy) to where the drift is wide enough; `lhd scenario check FILE "
+                "--machine NAME` lists where along the route the machine stands clear"
             )
+        m, d = self.model, self.data
         mujoco.mj_step(m, d, nstep=round(SETTLE_TIME / m.opt.timestep))
         self._follow_tiles()
         self.start_xy = self.front_axle()
@@ -293,6 +282,35 @@ class LhdTunnelEnv(gym.Env):
             heading_rear=h.rear_heading(d),
         )
         return self._observation(), reward, terminated, truncated, info
+
+    def _start_qpos(self, noisy: bool) -> np.ndarray:
+        """The root joint's pose at the scenario's start (pitched with the floor), with the
+        start noise drawn from the environment's generator when ``noisy``."""
+        cfg = self.cfg
+        qpos = self._root_qpos0.copy()
+        pitch = self.scenario.start_pitch(cfg.lhd)
+        if pitch:  # stand on the sloping floor: the yaw, then the pitch about the body's y axis
+            qpos[3:7] = _yaw_pitch_quat(self.scenario.start_yaw, pitch)
+        if noisy:
+            yaw0 = self.scenario.start_yaw
+            dx, dy = self.np_random.uniform(-cfg.start_noise, cfg.start_noise, size=2)
+            dyaw = math.radians(self.np_random.uniform(-cfg.start_yaw_noise, cfg.start_yaw_noise))
+            qpos[0] += dx * math.cos(yaw0) - dy * math.sin(yaw0)
+            qpos[1] += dx * math.sin(yaw0) + dy * math.cos(yaw0)
+            qpos[3:7] = _yaw_pitch_quat(yaw0 + dyaw, pitch)
+        return qpos
+
+    def _place(self, qpos: np.ndarray):
+        """Put the machine at rest at root pose ``qpos`` (in its tile); its start clearance."""
+        if self.tiles is not None:
+            self._enter_tile(self.tiles.key(qpos[:2]))
+        m, d = self.model, self.data
+        adr = self.handles.root_qpos
+        mujoco.mj_resetData(m, d)
+        d.qpos[adr : adr + 7] = qpos
+        reset_actuator_state(m, d)
+        mujoco.mj_forward(m, d)
+        return self.start_clearance()
 
     # --- tiles ----------------------------------------------------------------------------
     def _classifier(self, model: mujoco.MjModel) -> ContactClassifier:

@@ -17,6 +17,7 @@ from lhd_mujoco.envs.make import action_names, inner, make_env
 from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.envs.scenario import scenario_config
 from lhd_mujoco.learning.train import load_policy
+from lhd_mujoco.machine.presets import machine as preset
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.rerun_stream import recording
 from lhd_mujoco.recording.runs import Run
@@ -123,9 +124,11 @@ def evaluate(
     record: bool = True,
     progress: bool = True,
     scenario: str | None = None,
+    machine: str | None = None,
 ) -> EvalReport:
     """Run the greedy policy of the run in ``root``; writes ``eval/`` there (``eval_<scenario>/``
-    when ``scenario``, a bundled name or a TOML file, replaces the one it trained on)."""
+    when ``scenario``, a bundled name or a TOML file, replaces the one it trained on;
+    ``..._<machine>`` when ``machine``, a preset name, replaces the machine it trained with)."""
     from tqdm import tqdm
 
     run = Run(root)
@@ -138,6 +141,9 @@ def evaluate(
     if scenario is not None:
         env_cfg = dataclasses.replace(env_cfg, scenario=scenario_config(scenario))
         out = run.root / f"eval_{Path(scenario).stem}"
+    if machine is not None:
+        env_cfg = dataclasses.replace(env_cfg, lhd=preset(machine))
+        out = out.with_name(f"{out.name}_{machine}")
     env = make_env(env_cfg, cfg.algorithm)
     lhd = inner(env)
     names = action_names(env)

@@ -19,7 +19,8 @@ ALGORITHMS = ("dqn", "tcb_dqn")
 def _expand_names(tree: dict[str, Any]) -> dict[str, Any]:
     """Named references: ``env.scenario = "intersection"``, ``env.reward = "eq9"`` and
     ``env.lhd = "lhd_18t"`` (a machine preset) — a name, or a table with ``preset = NAME`` and
-    fields merged on top (``[env.lhd] preset = "lhd_10t"  payload = 10000.0``)."""
+    fields merged on top (``[env.lhd] preset = "lhd_10t"  payload = 10000.0``); likewise the
+    learner: ``dqn = "stable"`` or ``[dqn] preset = "stable"  epsilon_decay = 600``."""
     env = tree.get("env", {})
     for key, loader in (
         ("scenario", scenario_config),
@@ -38,6 +39,8 @@ def _expand_names(tree: dict[str, Any]) -> dict[str, Any]:
     learner = tree.get("dqn")
     if isinstance(learner, str):  # a named learner preset: configs/learners/<name>.toml
         tree["dqn"] = learner_config(learner)
+    elif isinstance(learner, dict) and "preset" in learner:  # a preset with fields on top
+        tree["dqn"] = {**learner_config(learner.pop("preset")), **learner}
     return tree
 
 
