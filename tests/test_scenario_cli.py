@@ -67,3 +67,41 @@ def test_new_bad_input_is_one_line_exit_2(network, tmp_path, capsys, args, probl
 def test_new_refuses_a_folder_without_a_tunnel(tmp_path, capsys) -> None:
     assert main(["scenario", "new", str(tmp_path), "--from", "0", "--to", "1", "-o", "x.toml"]) == 2
     assert f"{tmp_path}: not an imported tunnel folder" in capsys.readouterr().err
+
+
+def test_placements_see_the_tunnel_where_they_are(network) -> None:
+    """Placing the machine along a route through the tiled model (only the hulls near the
+    machine are loaded) gives the same clearance as the full model, far from the start too."""
+    from lhd_mujoco.cli.scenario import Placer
+
+    folder, g = network
+    cfg = scenario_config("network")
+    scenario = resolve_scenario(cfg)
+    tiled, full = Placer(scenario), Placer(scenario, tiles=False)
+    assert tiled.env.tiles is not None and full.env.tiles is None
+    touching = 0
+    for s in range(0, int(scenario.route.length), 3):
+        a, b = tiled.along_route(float(s)), full.along_route(float(s))
+        assert a.touching == b.touching, s
+        touching += a.touching
+    assert touching > 0  # the route's corners: some placements touch, far from the start
+
+
+def test_new_checks_the_named_machine_class(network, tmp_path, capsys) -> None:
+    folder, g = network
+    start = g.nearest_node([2.5, 0.0], kind="end")
+    j1 = g.nearest_node([40.0, 0.0], kind="junction")
+    starts = {}
+    for machine in ("lhd_3t", "lhd_14t"):
+        out = tmp_path / f"{machine}.toml"
+        rc = main(
+            ["scenario", "new", str(folder), "--from", str(start), "--to", str(j1), "--machine",
+             machine, "-o", str(out)]
+        )  # fmt: skip
+        assert rc == 0
+        starts[machine] = scenario_config(str(out)).start.s
+    # the shorter 3-t machine's rear clears the drift's capped end sooner
+    assert 0 < starts["lhd_3t"] < starts["lhd_14t"]
+    capsys.readouterr()
+    assert main(["scenario", "check", str(out), "--machine", "lhd_nope"]) == 2
+    assert "unknown machine (known: ['lhd_10t'" in capsys.readouterr().err

@@ -191,3 +191,16 @@ def test_cli_train_and_bad_input(tmp_path, capsys) -> None:
     assert lhd(["train", "--config", str(tmp_path / "nope.toml")]) == 2
     assert "no such file" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_evaluate_on_another_machine_class(finished: Run) -> None:
+    """``lhd eval RUN --machine NAME``: the policy drives the 3-t class (its frames are
+    shorter: the front axle is nearer the hinge), written to ``eval_lhd_3t/``."""
+    from lhd_mujoco.machine.presets import machine
+
+    report = evaluate(finished.root, episodes=1, record=False, progress=False, machine="lhd_3t")
+    assert report.summary["episodes"] == 1
+    assert (finished.root / "eval_lhd_3t" / "eval.json").is_file()
+    assert machine("lhd_3t").front_axle_to_joint < finished.experiment().env.lhd.front_axle_to_joint
+    with pytest.raises(ValueError, match="unknown machine 'lhd_9t'"):
+        evaluate(finished.root, episodes=1, record=False, progress=False, machine="lhd_9t")

@@ -138,3 +138,21 @@ def test_parallel_imports_build_once(tmp_path):
     assert [p.returncode for p in procs] == [0, 0], outputs
     assert sorted("(cached)" in o for o, _ in outputs) == [False, True]
     assert sorted(p.name for p in out.parent.iterdir()) == ["t"]  # no temporary folder left
+
+
+def test_import_checks_the_named_machine_classes(tmp_path, capsys):
+    """``--machine`` picks the classes whose clearance is checked, the first heading the
+    summary; an unknown class is one line and exit 2, before anything is read."""
+    import json
+
+    scan = write_xyz(tmp_path / "box.xyz", tube_points(length=30.0))
+    out = tmp_path / "meshes" / "box"
+    argv = ["tunnel", "import", str(scan), "-o", str(out), "-q", "--machine", "lhd_3t"]
+    assert run([*argv, "--machine", "lhd_18t"]) in (0, 1)
+    clearance = json.loads((out / "manifest.json").read_text())["quality"]["clearance"]
+    assert list(clearance["vehicles"]) == ["lhd_3t", "lhd_18t"]
+    text = capsys.readouterr().out
+    assert text.index("clearance (lhd_3t") < text.index("clearance (lhd_18t")
+    assert run(["tunnel", "import", str(scan), "-o", str(tmp_path / "x"), "--machine", "big"]) == 2
+    assert "unknown machine 'big'" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

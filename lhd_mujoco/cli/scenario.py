@@ -52,11 +52,15 @@ class Placer:
     """The machine placed anywhere in one tunnel: its crash contacts as the environment's
     reset sees them (the same scene, ``mj_forward``, the start clearance)."""
 
-    def __init__(self, scenario, lhd: LhdCfg | None = None) -> None:
+    def __init__(self, scenario, lhd: LhdCfg | None = None, tiles: bool | None = None) -> None:
+        """``tiles``: as ``SimCfg.tiles`` (None: the environment's default for the tunnel)."""
+        from lhd_mujoco.config import SimCfg
         from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 
         self.scenario = scenario
-        self.env = LhdTunnelEnv(scenario=scenario.cfg, resolved=scenario, lhd=lhd or LhdCfg())
+        self.env = LhdTunnelEnv(
+            scenario=scenario.cfg, resolved=scenario, lhd=lhd or LhdCfg(), sim=SimCfg(tiles=tiles)
+        )
 
     def clearance(self, front_axle_xy, yaw: float, z: float):
         """The start clearance of the machine with its front axle at ``front_axle_xy``."""
