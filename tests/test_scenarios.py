@@ -14,6 +14,7 @@ from lhd_mujoco.envs.history import EpisodeHistory
 from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
 from lhd_mujoco.envs.tcb import TcbEnv
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.machine.presets import machine as preset
 
 BUNDLED = ("straight", "intersection", "network")
 
@@ -84,13 +85,14 @@ real_drift = pytest.mark.skipif(
 )
 
 
-def _resolves_and_starts_clear(name: str, junctions: int) -> None:
+def _resolves_and_starts_clear(name: str, junctions: int, machine: str | None = None) -> None:
     scenario = resolve_scenario(scenario_config(name))
     assert scenario.route is not None
     assert np.linalg.norm(scenario.route.points[0] - scenario.start[:2]) < 1.0
     assert np.linalg.norm(scenario.route.points[-1] - scenario.goal[:2]) < 1.0
     assert len(scenario.junctions_along_route()) >= junctions
-    env = LhdTunnelEnv(scenario=name, resolved=scenario, action_set="tcb")
+    extra = {} if machine is None else {"lhd": preset(machine)}
+    env = LhdTunnelEnv(scenario=name, resolved=scenario, action_set="tcb", **extra)
     _, info = env.reset(seed=0)  # raises when the machine at the start touches the tunnel
     assert not info["crashed"]
     assert not env.start_clearance().touching
@@ -98,7 +100,24 @@ def _resolves_and_starts_clear(name: str, junctions: int) -> None:
 
 @real_drift
 def test_real_drift_scenario_resolves_and_starts_clear() -> None:
-    _resolves_and_starts_clear("jinchuan_drift", junctions=1)
+    _resolves_and_starts_clear("jinchuan_drift", junctions=1, machine="lhd_3t")
+
+
+@real_drift
+def test_wall_follower_drives_the_real_drift_to_the_junction() -> None:
+    """The 3-t class from the bundled start: the wall-follower drives the 10 m of main drift
+    to junction 4 without contact, at the 6 km/h limit once up to speed (the uneven floor
+    does not stop it: the limited-slip differentials)."""
+    env = LhdTunnelEnv(scenario="jinchuan_drift", lhd=preset("lhd_3t"), follower_action=True)
+    env.reset(seed=0)
+    junction = env.scenario.junctions_along_route()[0]
+    route, speeds = env.scenario.route, []
+    while route.project(env.front_axle()) < junction:
+        _, _, terminated, truncated, info = env.step(env.follow_action)
+        assert not info["crashed"], env.front_axle()
+        assert not (terminated or truncated)
+        speeds.append(info["speed"])
+    assert len(speeds) <= 10 and max(speeds[3:]) == pytest.approx(6 / 3.6, abs=0.08)
 
 
 def test_scan_tunnel_names_a_missing_scan() -> None:

@@ -84,7 +84,10 @@ def test_drift_ends_and_junctions(jinchuan):
 @drift
 def test_drift_clutter_left_standing_is_reported(jinchuan):
     """Read off the plan view: a parked machine near the west end (about x -8..-2, y 1.5..4,
-    2.2 m high) and a barrier across the south drift (about y -19)."""
+    2.2 m high) and a fence across the south drift (about y -23.5, wall to wall, 0.6-1.35 m
+    high rails). The handheld scanner's operator left a lattice of sparse traces 1.5-1.8 m
+    high along the whole main and south drifts (a half circle where he turned at about
+    (30.5, -19)): removed, and listed as transients, not as obstacles."""
     clutter = jinchuan.manifest["floor"]["clutter"]
     assert clutter and all({"xyz", "height", "area_m2"} <= set(c) for c in clutter)
 
@@ -93,7 +96,11 @@ def test_drift_clutter_left_standing_is_reported(jinchuan):
 
     machine = near([-5.0, 2.7], 3.0)
     assert machine and 1.5 < max(c["height"] for c in machine) < 3.0
-    assert near([30.5, -19.5], 3.0)
+    assert near([30.5, -23.5], 1.5)
+    assert not near([30.5, -19.0], 2.0)  # the operator's turn
+    traces = jinchuan.manifest["floor"]["transients"]
+    trail = traces["stretches"][0]  # the largest: along the main drift, junction 1 to 5
+    assert traces["points"] > 3000 and trail["extent"][0] > 30.0 and trail["top"] < 2.6
     # on the floor there: at the height of the drift's centre line beside it
     line = np.concatenate([e.polyline for e in jinchuan.graph.edges.values()])
     xy = np.asarray(machine[0]["xyz"][:2])
