@@ -7,9 +7,11 @@
   turns about that vertical hinge: a positive articulation angle turns the machine to the left.
 
   Actuators (all "hydraulic-like": the control is a rate, the activation the commanded position):
-    drive         integrated-acceleration velocity servo on the mean wheel speed (open
-                  differentials: equal torque to every wheel). ctrl = wheel angular acceleration
-                  command [rad/s^2], act = commanded wheel speed [rad/s].
+    drive         integrated-acceleration velocity servo on the mean wheel speed (equal torque
+                  to every wheel), with limited-slip differentials: viscous couplings (damped
+                  tendons) across each axle and between the axles pass torque to the slower
+                  wheels, so a wheel off the ground does not take all the drive. ctrl = wheel
+                  angular acceleration command [rad/s^2], act = commanded wheel speed [rad/s].
     articulation  steering cylinders as an integrated-velocity servo on the hinge.
                   ctrl = articulation rate [rad/s], act = commanded angle [rad].
     lift, tilt    lift and tilt cylinders (spatial tendons between their pivots).
