@@ -105,9 +105,10 @@ def test_real_drift_scenario_resolves_and_starts_clear() -> None:
 
 @real_drift
 def test_wall_follower_drives_the_real_drift_to_the_junction() -> None:
-    """The 3-t class from the bundled start: the wall-follower drives the 10 m of main drift
-    to junction 4 without contact, at the 6 km/h limit once up to speed (the uneven floor
-    does not stop it: the limited-slip differentials)."""
+    """The 3-t class from the bundled start: the wall-follower drives the 12 m of the
+    southern drift up to junction 4 without contact (where the handheld scanner's operator
+    left his trail: removed), at the 6 km/h limit once up to speed (the uneven floor does not
+    stop it: the limited-slip differentials)."""
     env = LhdTunnelEnv(scenario="jinchuan_drift", lhd=preset("lhd_3t"), follower_action=True)
     env.reset(seed=0)
     junction = env.scenario.junctions_along_route()[0]
