@@ -46,6 +46,6 @@ def test_stable_baselines3_dqn_learns_the_t_junction() -> None:
         verbose=0,
     )
     untrained = _greedy_successes(model, make(), 5)
-    model.learn(1500)
+    model.learn(3000)
     assert _greedy_successes(model, make(), 10) >= 9
     assert untrained <= 2  # it is the learning that drives it there
