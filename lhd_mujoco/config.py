@@ -400,6 +400,11 @@ class ExperimentCfg:
     dqn: DQNCfg = DQNCfg()
     checkpoint_every: int = 50
     """Episodes between checkpoints (0 = only at the end)."""
+    workers: int = 0
+    """Environment processes (0 = one per core, resolved when the run starts and saved). 1: the
+    learner runs every episode itself and learns during it (the paper's online DQN). W > 1: W
+    episodes at a time in W worker processes with the weights of the round's start, their
+    transitions learned in episode order after the round; deterministic for a seed and W."""
     eval_episodes: int = 10
     record: str = "file"
     """Rerun recording of training: file (runs/<name>/training.rrd), none, spawn or connect."""

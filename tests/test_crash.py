@@ -32,7 +32,7 @@ from lhd_mujoco.recording.runs import (
     scan_rows,
 )
 
-TINY = ["episodes=8", "checkpoint_every=2", "dqn.learn_start=8", "dqn.batch_size=8"]
+TINY = ["episodes=8", "checkpoint_every=2", "dqn.learn_start=8", "dqn.batch_size=8", "workers=1"]
 REPO = Path(__file__).resolve().parents[1]
 
 

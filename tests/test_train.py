@@ -16,7 +16,7 @@ from lhd_mujoco.learning.experiment import load_experiment
 from lhd_mujoco.learning.train import load_policy, train
 from lhd_mujoco.recording.runs import Run
 
-QUICK = ["episodes=6", "checkpoint_every=3", "dqn.learn_start=8", "dqn.batch_size=8"]
+QUICK = ["episodes=6", "checkpoint_every=3", "dqn.learn_start=8", "dqn.batch_size=8", "workers=1"]
 
 
 def rows_without_time(run: Run) -> list[dict]:

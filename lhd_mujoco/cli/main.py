@@ -72,17 +72,26 @@ def _train(args: argparse.Namespace) -> int:
         if args.resume:
             root = Path(args.resume)
             cfg = Run(root).experiment()
+            if args.workers is not None and args.workers != cfg.workers:
+                return _fail(
+                    "train",
+                    f"{root} trains with {cfg.workers} workers; a resumed run keeps its count "
+                    "(its rounds of episodes depend on it)",
+                )
         else:
             if not args.config:
                 return _fail("train", "give --config FILE (or --resume RUN)")
             overrides = list(args.overrides)
             if args.machine:
                 overrides.append(f"env.lhd={args.machine}")  # a name, resolved like env.scenario
+            if args.workers is not None:
+                overrides.append(f"workers={args.workers}")
             cfg = load_experiment(args.config, overrides)
             root = Path(args.out) if args.out else paths.RUNS_DIR / cfg.name
+        workers = f"{cfg.workers} worker(s)" if cfg.workers else "a worker per core"
         print(
-            f"lhd train: {cfg.name} ({cfg.algorithm}, {cfg.episodes} episodes, seed {cfg.seed})"
-            f" -> {root}"
+            f"lhd train: {cfg.name} ({cfg.algorithm}, {cfg.episodes} episodes, seed {cfg.seed}, "
+            f"{workers}) -> {root}"
         )
         t0 = time.perf_counter()
         run = train(cfg, root, resume=bool(args.resume), force=args.force, record=args.rerun)
@@ -261,6 +270,14 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", help="run folder (default runs/<name>)")
     tr.add_argument("--resume", metavar="RUN", help="continue the run in this folder")
     tr.add_argument("--force", action="store_true", help="replace an existing run folder")
+    tr.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="environment processes: 1 = the learner acts and learns online in one process "
+        "(the paper's DQN); N > 1 = rounds of N episodes in parallel; 0 = one per core "
+        "(default: the config's workers, 0)",
+    )
     _add_machine(tr)
     tr.add_argument(
         "--rerun",

@@ -14,6 +14,7 @@ import torch
 from torch import nn
 
 from lhd_mujoco.config import DQNCfg
+from lhd_mujoco.learning.workers import epsilon_at
 
 
 class QNetwork(nn.Module):
@@ -95,9 +96,23 @@ class DQNAgent:
 
     @property
     def epsilon(self) -> float:
-        c = self.cfg
-        frac = min(1.0, self.decisions / max(1, c.epsilon_decay))
-        return c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
+        return epsilon_at(self.cfg, self.decisions)
+
+    def actor_weights(self) -> dict[str, np.ndarray]:
+        """The Q-network's parameters as numpy arrays (for :class:`workers.Actor`)."""
+        return {k: v.detach().numpy().copy() for k, v in self.q.state_dict().items()}
+
+    def ingest(self, transitions) -> tuple[list[float], list[float]]:
+        """Store and learn from an episode acted elsewhere (a worker), transition by transition
+        as :meth:`act` and :meth:`observe` would have: the losses and mean Q of its updates."""
+        losses, qs = [], []
+        for s, a, r, s2, done, k in zip(*transitions, strict=True):
+            self.decisions += 1
+            stats = self.observe(s, a, r, s2, done, k)
+            if stats is not None:
+                losses.append(stats.loss)
+                qs.append(stats.q_mean)
+        return losses, qs
 
     @torch.no_grad()
     def q_values(self, state: np.ndarray) -> np.ndarray:

@@ -29,6 +29,7 @@ from lhd_mujoco.config import ExperimentCfg, to_dict
 from lhd_mujoco.envs.make import action_names, inner, make_env
 from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.learning.dqn import DQNAgent, QNetwork
+from lhd_mujoco.learning.workers import WorkerPool, episode_row, resolve_workers
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.rerun_stream import Recorder, recording
 from lhd_mujoco.recording.runs import (  # noqa: F401  (Run and CSV_FIELDS: imported from here too)
@@ -100,25 +101,7 @@ def run_episode(
         on_transition=on_transition if learn else None,
         on_step=on_step,
     )
-    info = ep.final_info
-    row = {
-        "episode": episode,
-        "return": ep.episode_return,
-        "agent_return": ep.agent_return,
-        "length": len(ep.steps),
-        "agent_steps": ep.agent_steps,
-        "follower_steps": ep.follower_steps,
-        "success": int(ep.success),
-        "crash": int(ep.crashed),
-        "mid_reached": int(ep.mid_reached),
-        "final_distance": float(info["distance_to_goal"]),
-        "progress": ep.progress,
-        "sim_time": ep.sim_time,
-        "epsilon": agent.epsilon,
-        "loss": float(np.mean(losses)) if losses else math.nan,
-        "q_mean": float(np.mean(qs)) if qs else math.nan,
-        "wall_time": ep.wall_time,
-    }
+    row = episode_row(ep, episode, agent.epsilon, losses, qs)
     log = EpisodeLog.from_episode(
         ep, to_dict(lhd.cfg), episode, success=ep.success, crashed=ep.crashed
     )
@@ -174,6 +157,62 @@ def load_policy(path: Path) -> tuple[QNetwork, dict[str, Any]]:
     return q.eval(), meta
 
 
+def _sequential_episodes(env, agent: DQNAgent, cfg: ExperimentCfg, episodes, recorder):
+    """``(episode, result, round_end)``: one process acting and learning online (workers = 1,
+    the paper's DQN); every episode is a round of its own."""
+    for ep in episodes:
+        rec = recorder if recorder is not None and ep % cfg.record_every == 0 else None
+        yield ep, run_episode(env, agent, cfg, ep, episode_seed(cfg, ep), recorder=rec), True
+
+
+def _parallel_episodes(
+    pool: WorkerPool, env, agent: DQNAgent, cfg: ExperimentCfg, episodes, recorder
+):
+    """``(episode, result, round_end)``: rounds of ``cfg.workers`` episodes acted in ``pool``
+    with the weights of the round's start, then learned from in episode order (see
+    :mod:`lhd_mujoco.learning.workers`)."""
+    lhd = inner(env)
+    names = action_names(env)
+    pending: list[int] = []
+    world_logged = False
+    for ep in episodes:  # consumed a round at a time (the progress bar counts as they finish)
+        pending.append(ep)
+        if len(pending) < cfg.workers and ep < cfg.episodes - 1:
+            continue
+        weights, decisions = agent.actor_weights(), agent.decisions
+        recorded = [recorder is not None and e % cfg.record_every == 0 for e in pending]
+        results = pool.run(
+            [
+                {
+                    "episode": e,
+                    "seed": episode_seed(cfg, e),
+                    "weights": weights,
+                    "decisions": decisions,
+                    "record": rec,
+                }
+                for e, rec in zip(pending, recorded, strict=True)
+            ]
+        )
+        for i, (e, res) in enumerate(zip(pending, results, strict=True)):
+            losses, qs = agent.ingest(res["transitions"])
+            row = res["row"]
+            row["epsilon"] = agent.epsilon
+            row["loss"] = float(np.mean(losses)) if losses else math.nan
+            row["q_mean"] = float(np.mean(qs)) if qs else math.nan
+            if res["frames"] is not None:
+                if not world_logged:
+                    env.reset(seed=episode_seed(cfg, e))  # places the (static) tunnel geometry
+                    recorder.log_world(lhd)
+                    world_logged = True
+                recorder.begin_episode(e)
+                for frame in res["frames"]:
+                    recorder.log_frame(frame, names)
+                recorder.end_episode(e, row["return"])
+            result = EpisodeResult(row, EpisodeLog.from_json(res["log"]))
+            yield e, result, i == len(pending) - 1
+        pending = []
+
+
 def train(
     cfg: ExperimentCfg,
     root: Path | None = None,
@@ -199,6 +238,8 @@ def train(
         elif force:
             run.clear()
         run.checkpoints.mkdir(exist_ok=True)
+        # "every core" is resolved now and saved, so that a resumed run keeps its rounds
+        cfg = dataclasses.replace(cfg, workers=resolve_workers(cfg.workers))
         atomic_write_json(run.config, to_dict(cfg))
 
         torch.set_num_threads(1)
@@ -250,10 +291,14 @@ def train(
                 dynamic_ncols=True,
             )
             recent: list[float] = []
+            if cfg.workers > 1 and start < cfg.episodes:
+                pool = stack.enter_context(WorkerPool(cfg, min(cfg.workers, cfg.episodes - start)))
+                episodes = _parallel_episodes(pool, env, agent, cfg, bar, recorder)
+            else:
+                episodes = _sequential_episodes(env, agent, cfg, bar, recorder)
+            due = False  # a checkpoint falls due inside the current round
             try:
-                for ep in bar:
-                    rec = recorder if recorder is not None and ep % cfg.record_every == 0 else None
-                    result = run_episode(env, agent, cfg, ep, episode_seed(cfg, ep), recorder=rec)
+                for ep, result, round_end in episodes:
                     row = result.row
                     append_row(fcsv, row)
                     append_episode_log(flogs, result.log.to_json())
@@ -282,7 +327,13 @@ def train(
                         dps=f"{decisions / max(elapsed, 1e-9):.0f}",
                     )
                     last = ep == cfg.episodes - 1
-                    if last or (cfg.checkpoint_every and (ep + 1) % cfg.checkpoint_every == 0):
+                    due = (
+                        due
+                        or last
+                        or bool(cfg.checkpoint_every and (ep + 1) % cfg.checkpoint_every == 0)
+                    )
+                    if due and round_end:  # a round's workers hold no state: resume from here
+                        due = False
                         if recorder is not None:
                             recorder.flush()  # no gap between a killed part and the next
                         for f in (fcsv, flogs):  # on disk before the checkpoint that counts on them

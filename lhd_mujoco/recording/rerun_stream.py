@@ -54,6 +54,35 @@ def tunnel_mesh(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray,
     return verts, faces.astype(np.int32)
 
 
+def capture_frame(env, step: StepRecord, q_values: np.ndarray | None = None) -> dict:
+    """What :meth:`Recorder.log_frame` draws of the environment's latest step, as plain data
+    (copies), so that a worker process can take it and the recording process draw it."""
+    m, d = env.model, env.data
+    bodies = {}
+    for name in (C.REAR_FRAME, C.FRONT_FRAME, C.BUCKET):
+        body = m.body(name).id
+        bodies[name] = (d.xpos[body].copy(), d.xquat[body].copy())
+    strips, colors = [], []
+    for name, fan in env.radar.fans.items():
+        origin, dirs = env.radar.ray_frames(d, name)
+        dist = env.reading.dist[name]
+        for i, direction in enumerate(dirs):
+            hit = math.isfinite(dist[i])
+            length = dist[i] if hit else fan.limits[i]
+            strips.append([origin, origin + direction * length])
+            colors.append(HIT if hit else MISS)
+    return {
+        "time": float(d.time),
+        "bodies": bodies,
+        "axle": d.site_xpos[env.handles.front_axle].copy(),
+        "strips": strips,
+        "colors": colors,
+        "driver": step.driver,
+        "reward": step.reward,
+        "q": None if q_values is None else np.array(q_values),
+    }
+
+
 class Recorder:
     """Streams episodes of an :class:`lhd_mujoco.envs.tunnel_env.LhdTunnelEnv` to rerun.
 
@@ -167,42 +196,37 @@ class Recorder:
         action_names: list[str] | None = None,
     ) -> None:
         """The state after the environment's latest step (``step``, its record)."""
-        rec, m, d = self.rec, env.model, env.data
+        self.log_frame(capture_frame(env, step, q_values), action_names)
+
+    def log_frame(self, frame: dict, action_names: list[str] | None = None) -> None:
+        """One step's frame (:func:`capture_frame`, possibly taken in another process)."""
+        rec = self.rec
         self.decision += 1
         rec.set_time("decision", sequence=self.decision)
-        rec.set_time("sim_time", duration=float(d.time))
-        for name in (C.REAR_FRAME, C.FRONT_FRAME, C.BUCKET):
-            body = m.body(name).id
-            w, x, y, z = d.xquat[body]
+        rec.set_time("sim_time", duration=frame["time"])
+        for name, (pos, (w, x, y, z)) in frame["bodies"].items():
             rec.log(
                 f"world/lhd/{name}",
-                rr.Transform3D(
-                    translation=d.xpos[body], quaternion=rr.Quaternion(xyzw=[x, y, z, w])
-                ),
+                rr.Transform3D(translation=pos, quaternion=rr.Quaternion(xyzw=[x, y, z, w])),
             )
-        axle = d.site_xpos[env.handles.front_axle]
+        axle, driver = frame["axle"], frame["driver"]
         rec.log(
             "world/lhd/front_axle",
-            rr.Points3D([axle], radii=0.15, colors=[DRIVER_COLORS[step.driver]]),
+            rr.Points3D([axle], radii=0.15, colors=[DRIVER_COLORS[driver]]),
         )
-        strips, colors = [], []
-        for name, fan in env.radar.fans.items():
-            origin, dirs = env.radar.ray_frames(d, name)
-            dist = env.reading.dist[name]
-            for i, direction in enumerate(dirs):
-                hit = math.isfinite(dist[i])
-                length = dist[i] if hit else fan.limits[i]
-                strips.append([origin, origin + direction * length])
-                colors.append(HIT if hit else MISS)
-        rec.log("world/radar", rr.LineStrips3D(strips, colors=colors, radii=0.02))
+        rec.log(
+            "world/radar",
+            rr.LineStrips3D(frame["strips"], colors=frame["colors"], radii=0.02),
+        )
         self._trail.append((axle[0], axle[1], axle[2]))
-        self._drivers.append(step.driver)
+        self._drivers.append(driver)
         rec.log(
             "world/trail",
-            rr.LineStrips3D([self._trail], colors=[DRIVER_COLORS[step.driver]], radii=0.06),
+            rr.LineStrips3D([self._trail], colors=[DRIVER_COLORS[driver]], radii=0.06),
         )
-        rec.log("plots/reward", rr.Scalars(step.reward))
-        rec.log("plots/driver_is_agent", rr.Scalars(1.0 if step.driver == "agent" else 0.0))
+        rec.log("plots/reward", rr.Scalars(frame["reward"]))
+        rec.log("plots/driver_is_agent", rr.Scalars(1.0 if driver == "agent" else 0.0))
+        q_values = frame["q"]
         if q_values is not None:
             names = action_names or [str(i) for i in range(len(q_values))]
             for name, q in zip(names, q_values, strict=True):

@@ -299,7 +299,10 @@ class Run:
     def experiment(self) -> ExperimentCfg:
         if not self.config.is_file():
             raise FileNotFoundError(f"{self.root}: not a training run (no config.json)")
-        return from_dict(ExperimentCfg, json.loads(self.config.read_text()), where=str(self.config))
+        tree = json.loads(self.config.read_text())
+        if isinstance(tree, dict):
+            tree.setdefault("workers", 1)  # a run from before parallel training: one process
+        return from_dict(ExperimentCfg, tree, where=str(self.config))
 
     def checkpoint_path(self, episode: int) -> Path:
         return self.checkpoints / f"episode_{episode:05d}.pt"

@@ -152,7 +152,9 @@ def execute(spec: RunSpec, runs_dir: str) -> dict[str, Any]:
     torch.set_num_threads(1)
     cfg = load_experiment(
         spec.experiment,
-        [*spec.overrides, f"seed={spec.seed}", f"name='{spec.name}'"],
+        # one process per run: the study already runs its runs in parallel, and its results
+        # are those of the paper's online DQN on every machine
+        ["workers=1", *spec.overrides, f"seed={spec.seed}", f"name='{spec.name}'"],
     )
     # checkpoints so that an interrupted study resumes its runs (they do not change the results)
     cfg = dataclasses.replace(cfg, checkpoint_every=min(50, max(1, cfg.episodes // 3)))
