@@ -69,17 +69,22 @@ def run(env, decisions: int, seed: int = 0) -> dict[str, float]:
     }
 
 
-DRIFT = ("real drift", "2025-04-21-11-04-46", [4, 7], 7.0)
-MINE_MAP = ("mine map", "21_all_25_all", [5, 8], 10.0)
+#: (label, folders under meshes/ to look in (the id ``scan:`` scenarios import to first), the
+#: route edge to drive along, the start's distance along it)
+DRIFT = ("real drift", ("jinchuan_drift_0421", "2025-04-21-11-04-46"), [4, 7], 7.0)
+MINE_MAP = ("mine map", ("jinchuan_mine_map", "21_all_25_all"), [5, 8], 10.0)
 
 
-def _imported_scenario(folder, along, s0: float) -> dict | None:
+def _imported_scenario(folders, along, s0: float) -> dict | None:
     """A scenario in an imported tunnel: along ``along`` (or the longest route edge)."""
     from lhd_mujoco import paths
 
-    path = paths.MESHES_DIR / folder
-    if not (path / "tunnel.xml").is_file():
+    found = [
+        paths.MESHES_DIR / f for f in folders if (paths.MESHES_DIR / f / "tunnel.xml").is_file()
+    ]
+    if not found:
         return None
+    path = found[0]
     if along is None:
         import json
 
@@ -94,16 +99,31 @@ def _imported_scenario(folder, along, s0: float) -> dict | None:
     }
 
 
-def follower_rtf(env, decisions: int, seed: int = 0) -> float:
-    """Simulated seconds per wall second of the wall-follower driving (crashes do not end it)."""
+def follower_rtf(env, decisions: int, seed: int = 0) -> tuple[float, float]:
+    """Simulated seconds per wall second of the wall-follower driving (crashes do not end it),
+    and the share of the wall time spent casting the radar (at the control rate)."""
+    radar, cast = env.radar, env.radar.cast
+    spent = [0.0]
+
+    def timed(m, d):
+        t = time.perf_counter()
+        out = cast(m, d)
+        spent[0] += time.perf_counter() - t
+        return out
+
     env.reset(seed=seed)
-    t0 = time.perf_counter()
-    sim0 = env.data.time
-    for _ in range(decisions):
-        _, _, term, trunc, _ = env.step(env.follow_action)
-        if term or trunc:
-            break
-    return (env.data.time - sim0) / (time.perf_counter() - t0)
+    radar.cast = timed
+    try:
+        t0 = time.perf_counter()
+        sim0 = env.data.time
+        for _ in range(decisions):
+            _, _, term, trunc, _ = env.step(env.follow_action)
+            if term or trunc:
+                break
+        wall = time.perf_counter() - t0
+    finally:
+        del radar.cast
+    return (env.data.time - sim0) / wall, spent[0] / wall
 
 
 def rtf_table(decisions: int, mine_map: bool, repeats: int) -> None:
@@ -111,7 +131,7 @@ def rtf_table(decisions: int, mine_map: bool, repeats: int) -> None:
     for name, folder, along, s0 in [DRIFT, *([MINE_MAP] if mine_map else [])]:
         scen = _imported_scenario(folder, along, s0)
         if scen is None:
-            print(f"{name}: meshes/{folder} not imported, skipped")
+            print(f"{name}: meshes/{folder[0]} not imported, skipped")
             continue
         rows.append((name, scen))
     print(
@@ -119,13 +139,14 @@ def rtf_table(decisions: int, mine_map: bool, repeats: int) -> None:
         "warm-up episode; crashes do not end the run"
     )
     print(
-        f"{'tunnel':24s} {'geoms full':>10s} {'RTF full':>9s} {'geoms tile':>10s} {'RTF tiles':>9s}"
+        f"{'tunnel':24s} {'geoms full':>10s} {'RTF full':>9s} {'radar':>6s} {'geoms tile':>10s} "
+        f"{'RTF tiles':>9s} {'radar':>6s}   (radar: its share of a decision's wall time)"
     )
     for name, scen in rows:
         out = []
         for tiles in (False, True):
             if tiles and isinstance(scen, str) and scen.startswith("procedural"):
-                out.append(("-", float("nan")))
+                out.append(("-", float("nan"), float("nan")))
                 continue
             if not tiles and name == "mine map" and not mine_map:
                 continue
@@ -137,10 +158,14 @@ def rtf_table(decisions: int, mine_map: bool, repeats: int) -> None:
             )
             follower_rtf(env, decisions)
             best = max(follower_rtf(env, decisions) for _ in range(repeats))
-            out.append((env.model.ngeom, best))
+            out.append((env.model.ngeom, *best))
             env.close()
-        (g0, r0), (g1, r1) = out
-        print(f"{name:24s} {g0!s:>10s} {r0:9.1f} {g1!s:>10s} {r1:9.1f}", flush=True)
+        (g0, r0, s0), (g1, r1, s1) = out
+        print(
+            f"{name:24s} {g0!s:>10s} {r0:9.1f} {100 * s0:5.1f}% {g1!s:>10s} {r1:9.1f} "
+            f"{100 * s1:5.1f}%",
+            flush=True,
+        )
 
 
 def main() -> None:

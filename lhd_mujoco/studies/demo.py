@@ -19,7 +19,9 @@ def run_demo(
     out: Path, experiment: str = "tcb_dqn_intersection", episodes: int | None = None
 ) -> int:
     t0 = time.perf_counter()
-    overrides = [f"episodes={episodes}"] if episodes else []
+    # one process, learning online as the paper's DQN: the demo's figures (README) are then
+    # those of every machine, whatever its core count (workers = 0 would make them depend on it)
+    overrides = ["workers=1", *([f"episodes={episodes}"] if episodes else [])]
     cfg = load_experiment(experiment, overrides)
     print(
         f"[1/4] tunnel: {cfg.env.scenario.tunnel} "
