@@ -193,3 +193,12 @@ def test_a_sweep_on_a_local_ray_cluster_matches_local_processes(tmp_path, monkey
         assert len(mine.rows()) == 2
         assert strip_time(mine.rows()) == strip_time(theirs.rows())
         assert mine.logs.read_bytes() == theirs.logs.read_bytes()
+
+
+def test_a_configuration_error_in_the_workers_is_one_line(tmp_path, capsys) -> None:
+    from lhd_mujoco.cli.main import main as lhd
+
+    args = ["train", "--config", "tcb_dqn_procedural", "env.scenario.tunnel='scan:nope.pcd'"]
+    assert lhd([*args, "--workers", "2", "--out", str(tmp_path / "r"), "--rerun", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "no such scan file" in err and err.count("\n") == 1

@@ -76,12 +76,12 @@ def main() -> None:
                 steps = sum(int(r["length"]) for r in rows)
                 ok = sum(int(r["success"]) for r in rows)
                 rate = agent / wall
-                base = base or rate
+                base = base or steps / wall  # the speed-up: of env steps (every step counts)
                 mine = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
                 child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
                 print(
                     f"{label:18s} {workers:7d} {len(rows):8d} {wall:9.1f} {agent:16d} "
-                    f"{steps:10d} {rate:12.1f} {steps / wall:12.1f} {rate / base:8.2f}x "
+                    f"{steps:10d} {rate:12.1f} {steps / wall:12.1f} {steps / wall / base:8.2f}x "
                     f"{ok:10d} {mine:17.0f} / {child:5.0f}",
                     flush=True,
                 )

@@ -29,7 +29,7 @@ from lhd_mujoco.config import ExperimentCfg, to_dict
 from lhd_mujoco.envs.make import action_names, inner, make_env
 from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.learning.dqn import DQNAgent, QNetwork
-from lhd_mujoco.learning.workers import WorkerPool, episode_row, resolve_workers
+from lhd_mujoco.learning.workers import EnvSpec, WorkerPool, episode_row, resolve_workers
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.rerun_stream import Recorder, recording
 from lhd_mujoco.recording.runs import (  # noqa: F401  (Run and CSV_FIELDS: imported from here too)
@@ -116,15 +116,16 @@ def _truncate_run(run: Run, last_episode: int) -> None:
 
 
 def export_policy(agent: DQNAgent, env, cfg: ExperimentCfg, run: Run) -> None:
-    """``policy.pt`` (plain dict: loads with ``weights_only=True``) and ``policy.onnx``."""
-    lhd = inner(env)
+    """``policy.pt`` (plain dict: loads with ``weights_only=True``) and ``policy.onnx``.
+    ``env``: the environment stack or its :class:`EnvSpec`."""
+    spec = env if isinstance(env, EnvSpec) else EnvSpec.of(env)
     meta = {
         "state_dict": agent.q.state_dict(),
-        "n_inputs": int(env.observation_space.shape[0]),
-        "n_actions": int(env.action_space.n),
+        "n_inputs": spec.n_inputs,
+        "n_actions": spec.n_actions,
         "hidden": cfg.dqn.hidden,
-        "observation_names": lhd.observation_names(),
-        "action_names": action_names(env),
+        "observation_names": spec.observation_names,
+        "action_names": spec.action_names,
         "experiment": to_dict(cfg),
     }
     with atomic_path(run.policy) as tmp:
@@ -165,16 +166,12 @@ def _sequential_episodes(env, agent: DQNAgent, cfg: ExperimentCfg, episodes, rec
         yield ep, run_episode(env, agent, cfg, ep, episode_seed(cfg, ep), recorder=rec), True
 
 
-def _parallel_episodes(
-    pool: WorkerPool, env, agent: DQNAgent, cfg: ExperimentCfg, episodes, recorder
-):
+def _parallel_episodes(pool: WorkerPool, agent: DQNAgent, cfg: ExperimentCfg, episodes, recorder):
     """``(episode, result, round_end)``: rounds of ``cfg.workers`` episodes acted in ``pool``
     with the weights of the round's start, then learned from in episode order (see
     :mod:`lhd_mujoco.learning.workers`)."""
-    lhd = inner(env)
-    names = action_names(env)
+    names = pool.spec.action_names
     pending: list[int] = []
-    world_logged = False
     for ep in episodes:  # consumed a round at a time (the progress bar counts as they finish)
         pending.append(ep)
         if len(pending) < cfg.workers and ep < cfg.episodes - 1:
@@ -200,10 +197,7 @@ def _parallel_episodes(
             row["loss"] = float(np.mean(losses)) if losses else math.nan
             row["q_mean"] = float(np.mean(qs)) if qs else math.nan
             if res["frames"] is not None:
-                if not world_logged:
-                    env.reset(seed=episode_seed(cfg, e))  # places the (static) tunnel geometry
-                    recorder.log_world(lhd)
-                    world_logged = True
+                recorder.log_world_data(pool.world)  # once: the static world
                 recorder.begin_episode(e)
                 for frame in res["frames"]:
                     recorder.log_frame(frame, names)
@@ -228,7 +222,9 @@ def train(
     run = Run(root or paths.RUNS_DIR / cfg.name)
     if resume:
         cfg = run.experiment()
-    with run.lock():  # held to the end: a second trainer on this folder is refused
+    # the lock is held to the end: a second trainer on this folder is refused; ``procs`` holds
+    # the worker processes, if any
+    with run.lock(), contextlib.ExitStack() as procs:
         start = 0
         state = None
         if resume:
@@ -244,22 +240,24 @@ def train(
 
         torch.set_num_threads(1)
         torch.use_deterministic_algorithms(True)
-        env = make_env(cfg.env, cfg.algorithm)
-        lhd = inner(env)
-        agent = DQNAgent(
-            env.observation_space.shape[0],
-            env.action_space.n,
-            cfg.dqn,
-            cfg.seed,
-            lhd.observation_scale(),
-        )
-        if state is not None:
-            agent.load_state_dict(state["agent"])
-        writer = SummaryWriter(str(run.tb), purge_step=start if start else None)
         mode = record if record is not None else cfg.record
         target = {"file": run.recording, "none": None}.get(mode, mode)
         if start >= cfg.episodes:  # a finished run resumed: nothing left to record
             target = None
+        pool = None
+        if cfg.workers > 1 and start < cfg.episodes:
+            # the environments live in the workers only (a large tunnel is not held twice)
+            world_seed = episode_seed(cfg, start) if target is not None else None
+            n = min(cfg.workers, cfg.episodes - start)
+            pool = procs.enter_context(WorkerPool(cfg, n, world_seed=world_seed))
+            env = spec = pool.spec
+        else:
+            env = make_env(cfg.env, cfg.algorithm)
+            spec = EnvSpec.of(env)
+        agent = DQNAgent(spec.n_inputs, spec.n_actions, cfg.dqn, cfg.seed, spec.observation_scale)
+        if state is not None:
+            agent.load_state_dict(state["agent"])
+        writer = SummaryWriter(str(run.tb), purge_step=start if start else None)
         start_decision = 0
         if target == run.recording:
             target = run.recording_part(start)  # earlier parts stay as they are, readable
@@ -291,9 +289,8 @@ def train(
                 dynamic_ncols=True,
             )
             recent: list[float] = []
-            if cfg.workers > 1 and start < cfg.episodes:
-                pool = stack.enter_context(WorkerPool(cfg, min(cfg.workers, cfg.episodes - start)))
-                episodes = _parallel_episodes(pool, env, agent, cfg, bar, recorder)
+            if pool is not None:
+                episodes = _parallel_episodes(pool, agent, cfg, bar, recorder)
             else:
                 episodes = _sequential_episodes(env, agent, cfg, bar, recorder)
             due = False  # a checkpoint falls due inside the current round
@@ -347,6 +344,8 @@ def train(
             finally:
                 bar.close()
                 writer.close()
+        if pool is not None:
+            pool.close()  # before the export: the workers' memory is not needed for it
         export_policy(agent, env, cfg, run)
         save_curve(run.rows(), run.curve, f"{cfg.name} ({cfg.algorithm}, seed {cfg.seed})")
         return run

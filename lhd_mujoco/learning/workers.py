@@ -16,19 +16,21 @@ done here in numpy, which keeps each worker's memory at the simulator's.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import multiprocessing as mp
 import os
+import pickle
 import traceback
 from typing import Any
 
 import numpy as np
 
 from lhd_mujoco.config import DQNCfg, ExperimentCfg, from_dict, to_dict
-from lhd_mujoco.envs.make import inner, make_env
+from lhd_mujoco.envs.make import action_names, inner, make_env
 from lhd_mujoco.envs.rollout import Episode, rollout
 from lhd_mujoco.recording.episode import EpisodeLog
-from lhd_mujoco.recording.rerun_stream import capture_frame
+from lhd_mujoco.recording.rerun_stream import capture_frame, capture_world
 
 #: The exploration generator of episode ``e`` of a run with seed ``s``:
 #: ``np.random.default_rng([EXPLORE_STREAM, s, e])``.
@@ -48,6 +50,29 @@ def resolve_workers(workers: int) -> int:
     if workers < 0:
         raise ValueError(f"workers must be 0 (every core) or more, not {workers}")
     return workers or available_cores()
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvSpec:
+    """What the learner needs of an environment stack it does not build itself (workers > 1:
+    the environments live in the workers, and a large tunnel's model is not held twice)."""
+
+    n_inputs: int
+    n_actions: int
+    observation_scale: np.ndarray
+    observation_names: list[str]
+    action_names: list[str]
+
+    @classmethod
+    def of(cls, env) -> EnvSpec:
+        lhd = inner(env)
+        return cls(
+            int(env.observation_space.shape[0]),
+            int(env.action_space.n),
+            lhd.observation_scale(),
+            lhd.observation_names(),
+            action_names(env),
+        )
 
 
 def epsilon_at(cfg: DQNCfg, decisions: int) -> float:
@@ -144,12 +169,17 @@ def worker_episode(
     }
 
 
-def _worker_main(conn, cfg_dict: dict[str, Any]) -> None:
-    """A worker process: build the environment once, then run the episodes it is sent."""
+def _worker_main(conn, cfg_dict: dict[str, Any], world_seed: int | None) -> None:
+    """A worker process: build the environment once (and report its :class:`EnvSpec`, and with
+    ``world_seed`` the recording's static world), then run the episodes it is sent."""
     try:
         cfg = from_dict(ExperimentCfg, cfg_dict)
         env = make_env(cfg.env, cfg.algorithm)
-        conn.send(("ready", None))
+        world = None
+        if world_seed is not None:
+            env.reset(seed=world_seed)  # places the (static) tunnel geometry
+            world = capture_world(inner(env))
+        conn.send(("ready", (EnvSpec.of(env), world)))
         while True:
             try:
                 job = conn.recv()
@@ -160,9 +190,12 @@ def _worker_main(conn, cfg_dict: dict[str, Any]) -> None:
             conn.send(("ok", worker_episode(env, cfg, **job)))
     except KeyboardInterrupt:  # Ctrl-C reaches the whole process group; the learner reports it
         return
-    except BaseException:
-        with contextlib.suppress(OSError):
-            conn.send(("error", traceback.format_exc()))
+    except BaseException as e:
+        # a configuration error (a missing scan, a bad scenario) keeps its type, so that the
+        # command line reports it in one line as it does without workers
+        plain = isinstance(e, (ValueError, OSError))
+        with contextlib.suppress(OSError, pickle.PicklingError, TypeError):
+            conn.send(("error", (e if plain else None, traceback.format_exc())))
 
 
 class WorkerError(RuntimeError):
@@ -171,9 +204,10 @@ class WorkerError(RuntimeError):
 
 class WorkerPool:
     """``n`` worker processes (spawned), each with its own environment; worker ``k`` always gets
-    the ``k``-th job of a round."""
+    the ``k``-th job of a round. ``spec``: the environments' :class:`EnvSpec`; ``world``: the
+    recording's static world (worker 0's, with ``world_seed``), else None."""
 
-    def __init__(self, cfg: ExperimentCfg, n: int) -> None:
+    def __init__(self, cfg: ExperimentCfg, n: int, world_seed: int | None = None) -> None:
         ctx = mp.get_context("spawn")
         self.conns, self.procs = [], []
         try:
@@ -181,7 +215,7 @@ class WorkerPool:
                 parent, child = ctx.Pipe()
                 proc = ctx.Process(
                     target=_worker_main,
-                    args=(child, to_dict(cfg)),
+                    args=(child, to_dict(cfg), world_seed if k == 0 else None),
                     name=f"lhd-worker-{k}",
                     daemon=True,
                 )
@@ -189,7 +223,8 @@ class WorkerPool:
                 child.close()
                 self.conns.append(parent)
                 self.procs.append(proc)
-            for k in range(n):
+            self.spec, self.world = self._receive(0)
+            for k in range(1, n):
                 self._receive(k)
         except BaseException:
             self.close(abort=True)
@@ -206,7 +241,10 @@ class WorkerPool:
             code = self.procs[k].exitcode
             raise WorkerError(f"worker {k} died (exit code {code})") from None
         if status == "error":
-            raise WorkerError(f"worker {k} failed:\n{payload}")
+            error, trace = payload
+            if error is not None:
+                raise error
+            raise WorkerError(f"worker {k} failed:\n{trace}")
         return payload
 
     def run(self, jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:

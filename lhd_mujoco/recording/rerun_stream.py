@@ -54,6 +54,31 @@ def tunnel_mesh(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray,
     return verts, faces.astype(np.int32)
 
 
+def capture_world(env) -> dict:
+    """What :meth:`Recorder.log_world` draws (the tunnel's surface, the route, the machine's
+    collision boxes), as plain data."""
+    m, d = env.model, env.data
+    route, pts = env.scenario.route, None
+    if route is not None:
+        z = float(env.scenario.start[2]) + 0.05
+        pts = np.c_[route.points, np.full(len(route.points), z)]
+    shapes = {}
+    for name in (C.REAR_FRAME, C.FRONT_FRAME, C.BUCKET):
+        body = m.body(name).id
+        centers, halves = [], []
+        for g in range(m.ngeom):
+            if (
+                m.geom_bodyid[g] == body
+                and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+                and m.geom_group[g] == 3
+            ):
+                centers.append(m.geom_pos[g].copy())
+                halves.append(m.geom_size[g].copy())
+        if centers:
+            shapes[name] = (centers, halves)
+    return {"tunnel": tunnel_mesh(m, d), "route": pts, "shapes": shapes}
+
+
 def capture_frame(env, step: StepRecord, q_values: np.ndarray | None = None) -> dict:
     """What :meth:`Recorder.log_frame` draws of the environment's latest step, as plain data
     (copies), so that a worker process can take it and the recording process draw it."""
@@ -124,8 +149,14 @@ class Recorder:
         """The tunnel, the route and the machine's shapes: once per recording."""
         if self._static_done:
             return
-        rec, m, d = self.rec, env.model, env.data
-        verts, faces = tunnel_mesh(m, d)
+        self.log_world_data(capture_world(env))
+
+    def log_world_data(self, world: dict) -> None:
+        """:meth:`log_world` from :func:`capture_world`'s data (possibly of another process)."""
+        if self._static_done:
+            return
+        rec = self.rec
+        verts, faces = world["tunnel"]
         if len(verts):
             rec.log(
                 "world/tunnel",
@@ -136,37 +167,23 @@ class Recorder:
                 ),
                 static=True,
             )
-        route = env.scenario.route
-        if route is not None:
-            z = float(env.scenario.start[2]) + 0.05
-            pts = np.c_[route.points, np.full(len(route.points), z)]
+        if world["route"] is not None:
             rec.log(
                 "world/route",
-                rr.LineStrips3D([pts], colors=[(60, 200, 90)], radii=0.04),
+                rr.LineStrips3D([world["route"]], colors=[(60, 200, 90)], radii=0.04),
                 static=True,
             )
-        for name in (C.REAR_FRAME, C.FRONT_FRAME, C.BUCKET):
-            body = m.body(name).id
-            centers, halves = [], []
-            for g in range(m.ngeom):
-                if (
-                    m.geom_bodyid[g] == body
-                    and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
-                    and m.geom_group[g] == 3
-                ):
-                    centers.append(m.geom_pos[g])
-                    halves.append(m.geom_size[g])
-            if centers:
-                rec.log(
-                    f"world/lhd/{name}/shape",
-                    rr.Boxes3D(
-                        centers=centers,
-                        half_sizes=halves,
-                        colors=[(240, 175, 20)],
-                        fill_mode="solid",
-                    ),
-                    static=True,
-                )
+        for name, (centers, halves) in world["shapes"].items():
+            rec.log(
+                f"world/lhd/{name}/shape",
+                rr.Boxes3D(
+                    centers=centers,
+                    half_sizes=halves,
+                    colors=[(240, 175, 20)],
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
         self._static_done = True
 
     def flush(self) -> None:
