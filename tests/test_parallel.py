@@ -182,6 +182,9 @@ def test_a_sweep_on_a_local_ray_cluster_matches_local_processes(tmp_path, monkey
     run_all(specs, tmp_path / "local", jobs=1, ray_address=None, log=quiet)
     path = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
     monkeypatch.setenv("PYTHONPATH", path)  # the cluster's workers import this checkout
+    # Ray's own memory monitor kills tasks when the whole machine runs low, whoever uses the
+    # memory (seen on a shared machine); this test is about results, not that policy
+    monkeypatch.setenv("RAY_memory_monitor_refresh_ms", "0")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         out = run_all(specs, tmp_path / "ray", jobs=1, ray_address="local", log=quiet)
