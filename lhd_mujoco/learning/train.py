@@ -6,6 +6,11 @@ to continue identically), ``episodes.jsonl.gz`` (every episode's step log, for r
 ``training.rrd`` (the rerun recording), and at the end ``policy.pt`` (state dict and metadata),
 ``policy.onnx`` and ``curve.png``. The folder's layout and its crash-safe writing (a run killed at
 any moment resumes identically) live in :mod:`lhd_mujoco.recording.runs`.
+
+``workers`` (``ExperimentCfg.workers``): with 1 the learner acts and learns online in this
+process (:func:`run_episode`); with W > 1 rounds of W episodes run in worker processes and are
+learned from in episode order after each round (:mod:`lhd_mujoco.learning.workers`);
+checkpoints then fall at the ends of rounds, so a resumed run continues with the same rounds.
 """
 
 from __future__ import annotations
