@@ -6,6 +6,11 @@ to continue identically), ``episodes.jsonl.gz`` (every episode's step log, for r
 ``training.rrd`` (the rerun recording), and at the end ``policy.pt`` (state dict and metadata),
 ``policy.onnx`` and ``curve.png``. The folder's layout and its crash-safe writing (a run killed at
 any moment resumes identically) live in :mod:`lhd_mujoco.recording.runs`.
+
+``workers`` (``ExperimentCfg.workers``): with 1 the learner acts and learns online in this
+process (:func:`run_episode`); with W > 1 rounds of W episodes run in worker processes and are
+learned from in episode order after each round (:mod:`lhd_mujoco.learning.workers`);
+checkpoints then fall at the ends of rounds, so a resumed run continues with the same rounds.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from lhd_mujoco.config import ExperimentCfg, to_dict
 from lhd_mujoco.envs.make import action_names, inner, make_env
 from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.learning.dqn import DQNAgent, QNetwork
+from lhd_mujoco.learning.workers import EnvSpec, WorkerPool, episode_row, resolve_workers
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.rerun_stream import Recorder, recording
 from lhd_mujoco.recording.runs import (  # noqa: F401  (Run and CSV_FIELDS: imported from here too)
@@ -100,25 +106,7 @@ def run_episode(
         on_transition=on_transition if learn else None,
         on_step=on_step,
     )
-    info = ep.final_info
-    row = {
-        "episode": episode,
-        "return": ep.episode_return,
-        "agent_return": ep.agent_return,
-        "length": len(ep.steps),
-        "agent_steps": ep.agent_steps,
-        "follower_steps": ep.follower_steps,
-        "success": int(ep.success),
-        "crash": int(ep.crashed),
-        "mid_reached": int(ep.mid_reached),
-        "final_distance": float(info["distance_to_goal"]),
-        "progress": ep.progress,
-        "sim_time": ep.sim_time,
-        "epsilon": agent.epsilon,
-        "loss": float(np.mean(losses)) if losses else math.nan,
-        "q_mean": float(np.mean(qs)) if qs else math.nan,
-        "wall_time": ep.wall_time,
-    }
+    row = episode_row(ep, episode, agent.epsilon, losses, qs)
     log = EpisodeLog.from_episode(
         ep, to_dict(lhd.cfg), episode, success=ep.success, crashed=ep.crashed
     )
@@ -133,15 +121,16 @@ def _truncate_run(run: Run, last_episode: int) -> None:
 
 
 def export_policy(agent: DQNAgent, env, cfg: ExperimentCfg, run: Run) -> None:
-    """``policy.pt`` (plain dict: loads with ``weights_only=True``) and ``policy.onnx``."""
-    lhd = inner(env)
+    """``policy.pt`` (plain dict: loads with ``weights_only=True``) and ``policy.onnx``.
+    ``env``: the environment stack or its :class:`EnvSpec`."""
+    spec = env if isinstance(env, EnvSpec) else EnvSpec.of(env)
     meta = {
         "state_dict": agent.q.state_dict(),
-        "n_inputs": int(env.observation_space.shape[0]),
-        "n_actions": int(env.action_space.n),
+        "n_inputs": spec.n_inputs,
+        "n_actions": spec.n_actions,
         "hidden": cfg.dqn.hidden,
-        "observation_names": lhd.observation_names(),
-        "action_names": action_names(env),
+        "observation_names": spec.observation_names,
+        "action_names": spec.action_names,
         "experiment": to_dict(cfg),
     }
     with atomic_path(run.policy) as tmp:
@@ -174,6 +163,55 @@ def load_policy(path: Path) -> tuple[QNetwork, dict[str, Any]]:
     return q.eval(), meta
 
 
+def _sequential_episodes(env, agent: DQNAgent, cfg: ExperimentCfg, episodes, recorder):
+    """``(episode, result, round_end)``: one process acting and learning online (workers = 1,
+    the paper's DQN); every episode is a round of its own."""
+    for ep in episodes:
+        rec = recorder if recorder is not None and ep % cfg.record_every == 0 else None
+        yield ep, run_episode(env, agent, cfg, ep, episode_seed(cfg, ep), recorder=rec), True
+
+
+def _parallel_episodes(pool: WorkerPool, agent: DQNAgent, cfg: ExperimentCfg, episodes, recorder):
+    """``(episode, result, round_end)``: rounds of ``cfg.workers`` episodes acted in ``pool``
+    with the weights of the round's start, then learned from in episode order (see
+    :mod:`lhd_mujoco.learning.workers`)."""
+    names = pool.spec.action_names
+    pending: list[int] = []
+    for ep in episodes:  # consumed a round at a time (the progress bar counts as they finish)
+        pending.append(ep)
+        if len(pending) < cfg.workers and ep < cfg.episodes - 1:
+            continue
+        weights, decisions = agent.actor_weights(), agent.decisions
+        recorded = [recorder is not None and e % cfg.record_every == 0 for e in pending]
+        results = pool.run(
+            [
+                {
+                    "episode": e,
+                    "seed": episode_seed(cfg, e),
+                    "weights": weights,
+                    "decisions": decisions,
+                    "record": rec,
+                }
+                for e, rec in zip(pending, recorded, strict=True)
+            ]
+        )
+        for i, (e, res) in enumerate(zip(pending, results, strict=True)):
+            losses, qs = agent.ingest(res["transitions"])
+            row = res["row"]
+            row["epsilon"] = agent.epsilon
+            row["loss"] = float(np.mean(losses)) if losses else math.nan
+            row["q_mean"] = float(np.mean(qs)) if qs else math.nan
+            if res["frames"] is not None:
+                recorder.log_world_data(pool.world)  # once: the static world
+                recorder.begin_episode(e)
+                for frame in res["frames"]:
+                    recorder.log_frame(frame, names)
+                recorder.end_episode(e, row["return"])
+            result = EpisodeResult(row, EpisodeLog.from_json(res["log"]))
+            yield e, result, i == len(pending) - 1
+        pending = []
+
+
 def train(
     cfg: ExperimentCfg,
     root: Path | None = None,
@@ -189,7 +227,9 @@ def train(
     run = Run(root or paths.RUNS_DIR / cfg.name)
     if resume:
         cfg = run.experiment()
-    with run.lock():  # held to the end: a second trainer on this folder is refused
+    # the lock is held to the end: a second trainer on this folder is refused; ``procs`` holds
+    # the worker processes, if any
+    with run.lock(), contextlib.ExitStack() as procs:
         start = 0
         state = None
         if resume:
@@ -199,26 +239,30 @@ def train(
         elif force:
             run.clear()
         run.checkpoints.mkdir(exist_ok=True)
+        # "every core" is resolved now and saved, so that a resumed run keeps its rounds
+        cfg = dataclasses.replace(cfg, workers=resolve_workers(cfg.workers))
         atomic_write_json(run.config, to_dict(cfg))
 
         torch.set_num_threads(1)
         torch.use_deterministic_algorithms(True)
-        env = make_env(cfg.env, cfg.algorithm)
-        lhd = inner(env)
-        agent = DQNAgent(
-            env.observation_space.shape[0],
-            env.action_space.n,
-            cfg.dqn,
-            cfg.seed,
-            lhd.observation_scale(),
-        )
-        if state is not None:
-            agent.load_state_dict(state["agent"])
-        writer = SummaryWriter(str(run.tb), purge_step=start if start else None)
         mode = record if record is not None else cfg.record
         target = {"file": run.recording, "none": None}.get(mode, mode)
         if start >= cfg.episodes:  # a finished run resumed: nothing left to record
             target = None
+        pool = None
+        if cfg.workers > 1 and start < cfg.episodes:
+            # the environments live in the workers only (a large tunnel is not held twice)
+            world_seed = episode_seed(cfg, start) if target is not None else None
+            n = min(cfg.workers, cfg.episodes - start)
+            pool = procs.enter_context(WorkerPool(cfg, n, world_seed=world_seed))
+            env = spec = pool.spec
+        else:
+            env = make_env(cfg.env, cfg.algorithm)
+            spec = EnvSpec.of(env)
+        agent = DQNAgent(spec.n_inputs, spec.n_actions, cfg.dqn, cfg.seed, spec.observation_scale)
+        if state is not None:
+            agent.load_state_dict(state["agent"])
+        writer = SummaryWriter(str(run.tb), purge_step=start if start else None)
         start_decision = 0
         if target == run.recording:
             target = run.recording_part(start)  # earlier parts stay as they are, readable
@@ -250,10 +294,13 @@ def train(
                 dynamic_ncols=True,
             )
             recent: list[float] = []
+            if pool is not None:
+                episodes = _parallel_episodes(pool, agent, cfg, bar, recorder)
+            else:
+                episodes = _sequential_episodes(env, agent, cfg, bar, recorder)
+            due = False  # a checkpoint falls due inside the current round
             try:
-                for ep in bar:
-                    rec = recorder if recorder is not None and ep % cfg.record_every == 0 else None
-                    result = run_episode(env, agent, cfg, ep, episode_seed(cfg, ep), recorder=rec)
+                for ep, result, round_end in episodes:
                     row = result.row
                     append_row(fcsv, row)
                     append_episode_log(flogs, result.log.to_json())
@@ -282,7 +329,13 @@ def train(
                         dps=f"{decisions / max(elapsed, 1e-9):.0f}",
                     )
                     last = ep == cfg.episodes - 1
-                    if last or (cfg.checkpoint_every and (ep + 1) % cfg.checkpoint_every == 0):
+                    due = (
+                        due
+                        or last
+                        or bool(cfg.checkpoint_every and (ep + 1) % cfg.checkpoint_every == 0)
+                    )
+                    if due and round_end:  # a round's workers hold no state: resume from here
+                        due = False
                         if recorder is not None:
                             recorder.flush()  # no gap between a killed part and the next
                         for f in (fcsv, flogs):  # on disk before the checkpoint that counts on them
@@ -296,6 +349,8 @@ def train(
             finally:
                 bar.close()
                 writer.close()
+        if pool is not None:
+            pool.close()  # before the export: the workers' memory is not needed for it
         export_policy(agent, env, cfg, run)
         save_curve(run.rows(), run.curve, f"{cfg.name} ({cfg.algorithm}, seed {cfg.seed})")
         return run

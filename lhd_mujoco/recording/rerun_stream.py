@@ -54,6 +54,60 @@ def tunnel_mesh(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray,
     return verts, faces.astype(np.int32)
 
 
+def capture_world(env) -> dict:
+    """What :meth:`Recorder.log_world` draws (the tunnel's surface, the route, the machine's
+    collision boxes), as plain data."""
+    m, d = env.model, env.data
+    route, pts = env.scenario.route, None
+    if route is not None:
+        z = float(env.scenario.start[2]) + 0.05
+        pts = np.c_[route.points, np.full(len(route.points), z)]
+    shapes = {}
+    for name in (C.REAR_FRAME, C.FRONT_FRAME, C.BUCKET):
+        body = m.body(name).id
+        centers, halves = [], []
+        for g in range(m.ngeom):
+            if (
+                m.geom_bodyid[g] == body
+                and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+                and m.geom_group[g] == 3
+            ):
+                centers.append(m.geom_pos[g].copy())
+                halves.append(m.geom_size[g].copy())
+        if centers:
+            shapes[name] = (centers, halves)
+    return {"tunnel": tunnel_mesh(m, d), "route": pts, "shapes": shapes}
+
+
+def capture_frame(env, step: StepRecord, q_values: np.ndarray | None = None) -> dict:
+    """What :meth:`Recorder.log_frame` draws of the environment's latest step, as plain data
+    (copies), so that a worker process can take it and the recording process draw it."""
+    m, d = env.model, env.data
+    bodies = {}
+    for name in (C.REAR_FRAME, C.FRONT_FRAME, C.BUCKET):
+        body = m.body(name).id
+        bodies[name] = (d.xpos[body].copy(), d.xquat[body].copy())
+    strips, colors = [], []
+    for name, fan in env.radar.fans.items():
+        origin, dirs = env.radar.ray_frames(d, name)
+        dist = env.reading.dist[name]
+        for i, direction in enumerate(dirs):
+            hit = math.isfinite(dist[i])
+            length = dist[i] if hit else fan.limits[i]
+            strips.append([origin, origin + direction * length])
+            colors.append(HIT if hit else MISS)
+    return {
+        "time": float(d.time),
+        "bodies": bodies,
+        "axle": d.site_xpos[env.handles.front_axle].copy(),
+        "strips": strips,
+        "colors": colors,
+        "driver": step.driver,
+        "reward": step.reward,
+        "q": None if q_values is None else np.array(q_values),
+    }
+
+
 class Recorder:
     """Streams episodes of an :class:`lhd_mujoco.envs.tunnel_env.LhdTunnelEnv` to rerun.
 
@@ -95,8 +149,14 @@ class Recorder:
         """The tunnel, the route and the machine's shapes: once per recording."""
         if self._static_done:
             return
-        rec, m, d = self.rec, env.model, env.data
-        verts, faces = tunnel_mesh(m, d)
+        self.log_world_data(capture_world(env))
+
+    def log_world_data(self, world: dict) -> None:
+        """:meth:`log_world` from :func:`capture_world`'s data (possibly of another process)."""
+        if self._static_done:
+            return
+        rec = self.rec
+        verts, faces = world["tunnel"]
         if len(verts):
             rec.log(
                 "world/tunnel",
@@ -107,37 +167,23 @@ class Recorder:
                 ),
                 static=True,
             )
-        route = env.scenario.route
-        if route is not None:
-            z = float(env.scenario.start[2]) + 0.05
-            pts = np.c_[route.points, np.full(len(route.points), z)]
+        if world["route"] is not None:
             rec.log(
                 "world/route",
-                rr.LineStrips3D([pts], colors=[(60, 200, 90)], radii=0.04),
+                rr.LineStrips3D([world["route"]], colors=[(60, 200, 90)], radii=0.04),
                 static=True,
             )
-        for name in (C.REAR_FRAME, C.FRONT_FRAME, C.BUCKET):
-            body = m.body(name).id
-            centers, halves = [], []
-            for g in range(m.ngeom):
-                if (
-                    m.geom_bodyid[g] == body
-                    and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
-                    and m.geom_group[g] == 3
-                ):
-                    centers.append(m.geom_pos[g])
-                    halves.append(m.geom_size[g])
-            if centers:
-                rec.log(
-                    f"world/lhd/{name}/shape",
-                    rr.Boxes3D(
-                        centers=centers,
-                        half_sizes=halves,
-                        colors=[(240, 175, 20)],
-                        fill_mode="solid",
-                    ),
-                    static=True,
-                )
+        for name, (centers, halves) in world["shapes"].items():
+            rec.log(
+                f"world/lhd/{name}/shape",
+                rr.Boxes3D(
+                    centers=centers,
+                    half_sizes=halves,
+                    colors=[(240, 175, 20)],
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
         self._static_done = True
 
     def flush(self) -> None:
@@ -167,42 +213,37 @@ class Recorder:
         action_names: list[str] | None = None,
     ) -> None:
         """The state after the environment's latest step (``step``, its record)."""
-        rec, m, d = self.rec, env.model, env.data
+        self.log_frame(capture_frame(env, step, q_values), action_names)
+
+    def log_frame(self, frame: dict, action_names: list[str] | None = None) -> None:
+        """One step's frame (:func:`capture_frame`, possibly taken in another process)."""
+        rec = self.rec
         self.decision += 1
         rec.set_time("decision", sequence=self.decision)
-        rec.set_time("sim_time", duration=float(d.time))
-        for name in (C.REAR_FRAME, C.FRONT_FRAME, C.BUCKET):
-            body = m.body(name).id
-            w, x, y, z = d.xquat[body]
+        rec.set_time("sim_time", duration=frame["time"])
+        for name, (pos, (w, x, y, z)) in frame["bodies"].items():
             rec.log(
                 f"world/lhd/{name}",
-                rr.Transform3D(
-                    translation=d.xpos[body], quaternion=rr.Quaternion(xyzw=[x, y, z, w])
-                ),
+                rr.Transform3D(translation=pos, quaternion=rr.Quaternion(xyzw=[x, y, z, w])),
             )
-        axle = d.site_xpos[env.handles.front_axle]
+        axle, driver = frame["axle"], frame["driver"]
         rec.log(
             "world/lhd/front_axle",
-            rr.Points3D([axle], radii=0.15, colors=[DRIVER_COLORS[step.driver]]),
+            rr.Points3D([axle], radii=0.15, colors=[DRIVER_COLORS[driver]]),
         )
-        strips, colors = [], []
-        for name, fan in env.radar.fans.items():
-            origin, dirs = env.radar.ray_frames(d, name)
-            dist = env.reading.dist[name]
-            for i, direction in enumerate(dirs):
-                hit = math.isfinite(dist[i])
-                length = dist[i] if hit else fan.limits[i]
-                strips.append([origin, origin + direction * length])
-                colors.append(HIT if hit else MISS)
-        rec.log("world/radar", rr.LineStrips3D(strips, colors=colors, radii=0.02))
+        rec.log(
+            "world/radar",
+            rr.LineStrips3D(frame["strips"], colors=frame["colors"], radii=0.02),
+        )
         self._trail.append((axle[0], axle[1], axle[2]))
-        self._drivers.append(step.driver)
+        self._drivers.append(driver)
         rec.log(
             "world/trail",
-            rr.LineStrips3D([self._trail], colors=[DRIVER_COLORS[step.driver]], radii=0.06),
+            rr.LineStrips3D([self._trail], colors=[DRIVER_COLORS[driver]], radii=0.06),
         )
-        rec.log("plots/reward", rr.Scalars(step.reward))
-        rec.log("plots/driver_is_agent", rr.Scalars(1.0 if step.driver == "agent" else 0.0))
+        rec.log("plots/reward", rr.Scalars(frame["reward"]))
+        rec.log("plots/driver_is_agent", rr.Scalars(1.0 if driver == "agent" else 0.0))
+        q_values = frame["q"]
         if q_values is not None:
             names = action_names or [str(i) for i in range(len(q_values))]
             for name, q in zip(names, q_values, strict=True):
