@@ -104,6 +104,12 @@ class RadarCfg:
     side_rays: int = 9
     side_half_angle: float = 20.0
     """Angle of the outermost side ray from the lateral direction [deg]."""
+    lookahead_range: float = 0.0
+    """Reach of one forward-looking ray on each side, from the side radar's origin [m]; 0 = no
+    such rays (the paper's radar). The ``lookahead`` hand-over (``WallFollowerCfg.handover``)
+    gives the agent control when either ray sees no wall within this reach: an opening ahead."""
+    lookahead_angle: float = 30.0
+    """Angle of the forward-looking side rays from straight ahead [deg]."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -320,6 +326,11 @@ class WallFollowerCfg:
     """Largest articulation the follower steers to [deg] (keeps the bang-bang from winding up)."""
     speed: float = 6.0 * KMH
     """Forward speed command [m/s]."""
+    handover: str = "paper"
+    """When the follower keeps control (``lhd_mujoco.envs.tcb``): ``paper`` while the radar shows
+    the straight-drift pattern (Algorithm 1, line 2); ``lookahead`` only while, besides, both
+    forward-looking side rays (``RadarCfg.lookahead_range``) see a wall, so the agent is given
+    control before an opening reaches the side radars."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -10,12 +10,15 @@ import math
 import numpy as np
 import pytest
 
+from lhd_mujoco.config import PointRef
 from lhd_mujoco.envs.history import EpisodeHistory
 from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
 from lhd_mujoco.envs.tcb import TcbEnv
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.learning.experiment import load_experiment
 
 BUNDLED = ("straight", "intersection", "network")
+EXP_LA = "tcb_dqn_network_lookahead"
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -70,6 +73,46 @@ def test_tcb_hands_over_at_the_intersection() -> None:
     junction = env.lhd.scenario.junctions[0]
     assert info["follower_steps"] >= 10  # the wall-follower drove the approach
     assert np.linalg.norm(env.lhd.front_axle() - junction) < 12.0
+
+
+def _first_decision(experiment: str, start: PointRef | None = None) -> tuple[TcbEnv, dict]:
+    """A network experiment's TCB stack after reset: the follower drove to the first decision."""
+    cfg = load_experiment(experiment).env
+    if start is not None:
+        cfg = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, start=start))
+    env = TcbEnv(config=cfg)
+    _, info = env.reset(seed=0)
+    return env, info
+
+
+def test_lookahead_handover_gives_control_before_the_network_junctions() -> None:
+    """The paper's hand-over on the network is where it was (its rows unchanged); the
+    ``lookahead`` hand-over (forward-looking side rays) gives the agent its first decision
+    earlier before intersection 1, and earlier before intersection 2 (from the decline)."""
+    paper, info = _first_decision("tcb_dqn_network")
+    assert paper.lhd.reading.lookahead is None  # the paper's radar: no extra rays
+    assert info["follower_steps"] == 17
+    route = paper.lhd.scenario.route
+    s_paper = route.project(paper.lhd.front_axle())
+    first_junction = paper.lhd.scenario.junctions_along_route()[0]
+    assert s_paper == pytest.approx(23.2, abs=0.3) and s_paper < first_junction
+    ahead, info = _first_decision(EXP_LA)
+    assert ahead.lhd.reading.opening_ahead and ahead.lhd.reading.straight_pattern
+    s_ahead = route.project(ahead.lhd.front_axle())
+    assert s_ahead < s_paper - 5.0 and info["follower_steps"] < 17
+    # the second intersection, from 12 m down the decline heading south (y falls)
+    south = PointRef(xy=(39.9, -12.0), yaw=-90.0)
+    (paper, _), (ahead, _) = (_first_decision(e, south) for e in ("tcb_dqn_network", EXP_LA))
+    y_paper, y_ahead = paper.lhd.front_axle()[1], ahead.lhd.front_axle()[1]
+    assert y_paper == pytest.approx(-36.5, abs=0.5)
+    assert y_ahead > y_paper + 5.0  # at least 5 m before the paper's hand-over
+
+
+def test_handover_config_is_checked() -> None:
+    with pytest.raises(ValueError, match="lookahead_range"):
+        LhdTunnelEnv(scenario="straight", follower={"handover": "lookahead"})
+    with pytest.raises(ValueError, match=r"follower\.handover"):
+        LhdTunnelEnv(scenario="straight", follower={"handover": "early"})
 
 
 # --- scenarios on the real scans (skip when the scans are absent) ----------------------------

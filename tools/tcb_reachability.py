@@ -13,15 +13,25 @@ TCB sequence does, the discrete actions, not the tunnel, stop the machine.
 
     .venv/bin/python tools/tcb_reachability.py [--scenario network] [--max-nodes 20000]
         [--json docs/reachability.json]
+    .venv/bin/python tools/tcb_reachability.py --config tcb_dqn_network_lookahead \
+        --order best --max-seconds 900 --json docs/reachability_lookahead.json
 
 With ``--json`` the figures are also written there (``lhd experiment paper`` quotes that file in
-its report when the tunnel it was measured on is still the one in ``meshes/``).
+its report when the tunnel it was measured on is still the one in ``meshes/``). ``--config``
+takes the environment (scenario, reward, hand-over, radar) of an experiment instead of the
+defaults, and ``--set env.key=value`` overrides it. ``--order best`` expands the state furthest
+along the route (less twice its distance from the route) first (a goal, if one is found,
+sooner; "exhausted" then still means every
+distinct state was explored); ``--max-seconds`` bounds the search. A goal sequence found is
+replayed on a fresh environment and the replay's outcome is reported beside it.
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import heapq
+import itertools
 import json
 import math
 import os
@@ -30,8 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
+from lhd_mujoco.config import to_dict
 from lhd_mujoco.envs.make import inner
 from lhd_mujoco.envs.tcb import TcbEnv
+from lhd_mujoco.learning.experiment import load_experiment
 from lhd_mujoco.studies.route_drive import drive_route
 from lhd_mujoco.tunnel.topology import RouteGraph
 
@@ -56,18 +68,74 @@ def _key(env) -> tuple:
     )
 
 
-def search(env, max_nodes: int) -> dict:
-    """Depth-first search over the agent's decisions from ``env`` (already reset)."""
-    model = inner(env).model
+def _score(env) -> float:
+    """The best-first order: progress along the route less twice the front axle's distance
+    from it (a machine that runs on past a junction's turn scores less the further it goes)."""
+    lhd = inner(env)
+    route, xy = lhd.scenario.route, lhd.front_axle()[:2]
+    s = route.project(xy)
+    return s - 2.0 * float(np.linalg.norm(xy - route.position(s)[:2]))
+
+
+def _share_tiles(env) -> None:
+    """Compile each tile once for every copy (the models are read-only; ``_shared_models``
+    shares them between copies)."""
+    tiles = inner(env).tiles
+    if tiles is None:
+        return
+    compiled: dict[tuple, object] = {}
+    compile_tile = tiles._compile
+
+    def once(walls):
+        key = tuple(walls)
+        if key not in compiled:
+            compiled[key] = compile_tile(walls)
+        return compiled[key]
+
+    tiles._compile = once
+
+
+def _shared_models(env) -> dict:
+    """A deepcopy memo that shares the (read-only) compiled models: the scene's, each tile's.
+    Tiles other than the current one are dropped from ``env`` first, so a copy holds one
+    tile's data, not the cache's (a new MjData when it comes back to one)."""
+    lhd = inner(env)
+    memo = {id(lhd.model): lhd.model}
+    if lhd.tiles is not None:
+        lhd.tiles.keep_only(lhd._tile_key)
+        for tile in lhd.tiles.compiled():
+            memo[id(tile)] = tile
+    return memo
+
+
+def search(env, max_nodes: int, order: str = "dfs", max_seconds: float = math.inf) -> dict:
+    """Search over the agent's decisions from ``env`` (already reset): depth first (``dfs``) or
+    the state furthest along the route first (``best``)."""
+    _share_tiles(env)
     seen: set[tuple] = set()
     best = {"progress": _progress(env), "sequence": []}
     goal: list[int] | None = None
     nodes = 0
-    stack: list[tuple[object, list[int]]] = [(env, [])]
+    t0 = time.perf_counter()
+    tick = itertools.count()
+    next_report = 500
+    stack: list = [(0.0, 0, env, [])]
     while stack and nodes < max_nodes and goal is None:
-        node, seq = stack.pop()
+        if time.perf_counter() - t0 > max_seconds:
+            break
+        if nodes >= next_report:
+            next_report += 500
+            print(
+                f"  ... {nodes} decisions, {len(stack)} open, furthest {best['progress']:.1f} m"
+                f" ({time.perf_counter() - t0:.0f} s)",
+                flush=True,
+            )
+        if order == "best":
+            _, _, node, seq = heapq.heappop(stack)
+        else:
+            _, _, node, seq = stack.pop()
         for action in range(env.action_space.n):
-            child = copy.deepcopy(node, {id(model): model})  # share the (read-only) model
+            child = copy.deepcopy(node, _shared_models(node))
             _, _, terminated, truncated, info = child.step(action)
             nodes += 1
             s = [*seq, action]
@@ -82,8 +150,29 @@ def search(env, max_nodes: int) -> dict:
             k = _key(child)
             if k not in seen:
                 seen.add(k)
-                stack.append((child, s))
+                item = (-_score(child), next(tick), child, s)
+                if order == "best":
+                    heapq.heappush(stack, item)
+                else:
+                    stack.append(item)
     return {"nodes": nodes, "best": best, "goal": goal, "exhausted": not stack}
+
+
+def replay(env_factory, seed: int, sequence: list[int]) -> dict:
+    """The agent's ``sequence`` on a fresh environment: where it ends and how."""
+    env = env_factory()
+    _, info = env.reset(seed=seed)
+    terminated = truncated = bool(info.get("episode_over"))
+    for k, action in enumerate(sequence):
+        if terminated or truncated:
+            return {"decisions": k, "goal_reached": False, "note": "ended before the sequence"}
+        _, _, terminated, truncated, info = env.step(action)
+    return {
+        "decisions": len(sequence),
+        "goal_reached": bool(info["goal_reached"]),
+        "crashed": bool(info["crashed"]),
+        "progress_m": _progress(env),
+    }
 
 
 def main() -> None:
@@ -92,10 +181,30 @@ def main() -> None:
     parser.add_argument("--max-nodes", type=int, default=20000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    parser.add_argument("--config", help="take the environment of this experiment (name or TOML)")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="env.KEY=VALUE", help="override the config"
+    )
+    parser.add_argument("--order", choices=("dfs", "best"), default="dfs")
+    parser.add_argument("--max-seconds", type=float, default=math.inf)
     args = parser.parse_args()
 
     t0 = time.perf_counter()
-    env = TcbEnv(scenario=args.scenario)
+    if args.config or args.set:
+        cfg = load_experiment(args.config, args.set)
+        args.scenario = f"{args.config or args.scenario} ({cfg.env.scenario.tunnel})"
+
+        def factory():
+            return TcbEnv(config=cfg.env)
+
+        env_cfg = to_dict(cfg.env)
+    else:
+
+        def factory():
+            return TcbEnv(scenario=args.scenario)
+
+        env_cfg = None
+    env = factory()
     env.reset(seed=args.seed)
     lhd = inner(env)
     route = lhd.scenario.route
@@ -106,7 +215,7 @@ def main() -> None:
         + ", ".join(f"{s:.1f} m" for s in junctions)
         + f" along it; the wall-follower hands over first at {start:.1f} m"
     )
-    res = search(env, args.max_nodes)
+    res = search(env, args.max_nodes, args.order, args.max_seconds)
     far = res["best"]["progress"]
     print(
         f"TCB search: {res['nodes']} decisions tried in {time.perf_counter() - t0:.0f} s"
@@ -116,6 +225,9 @@ def main() -> None:
         print(f"  junction {i} ({s:.1f} m): {'passed' if far > s + 5.0 else 'never passed'}")
     print(f"  furthest along the route: {far:.1f} m, by {res['best']['sequence']}")
     print(f"  goal: {'reached by ' + str(res['goal']) if res['goal'] else 'never reached'}")
+    replayed = replay(factory, args.seed, res["goal"]) if res["goal"] else None
+    if replayed:
+        print(f"  the goal sequence replayed on a fresh environment: {replayed}")
 
     # the continuous controller on the tunnel's drivable path (corners as 7 m arcs)
     graph = RouteGraph.load(Path(lhd.scenario.tunnel).parent / "route.json")
@@ -150,6 +262,12 @@ def main() -> None:
             "furthest_m": far,
             "furthest_sequence": res["best"]["sequence"],
             "goal_sequence": res["goal"],
+            "goal_replay": replayed,
+            "order": args.order,
+            "max_seconds": None if math.isinf(args.max_seconds) else args.max_seconds,
+            "config": args.config,
+            "overrides": args.set,
+            "env": env_cfg,
             "pursuit": {
                 "progress_m": rep.progress,
                 "route_length_m": rep.route_length,

@@ -16,16 +16,26 @@ from lhd_mujoco.config import WallFollowerCfg
 from lhd_mujoco.machine.drive import DriveCommand
 from lhd_mujoco.machine.radar import RadarReading
 
+#: The hand-overs :meth:`WallFollower.in_control` knows (``WallFollowerCfg.handover``).
+HANDOVERS = ("paper", "lookahead")
+
 
 class WallFollower:
     """Algorithm 1 as a function of the radar reading and the articulation command."""
 
     def __init__(self, cfg: WallFollowerCfg | None = None) -> None:
         self.cfg = cfg or WallFollowerCfg()
+        if self.cfg.handover not in HANDOVERS:
+            raise ValueError(
+                f"follower.handover: {self.cfg.handover!r} is not one of {', '.join(HANDOVERS)}"
+            )
 
-    @staticmethod
-    def in_control(reading: RadarReading) -> bool:
-        """Algorithm 1, line 2: L_f false, L_l true and L_r true."""
+    def in_control(self, reading: RadarReading) -> bool:
+        """Algorithm 1, line 2: L_f false, L_l true and L_r true (the ``paper`` hand-over);
+        with the ``lookahead`` hand-over, besides, no opening seen ahead by the forward-looking
+        side rays."""
+        if self.cfg.handover == "lookahead":
+            return reading.straight_pattern and not reading.opening_ahead
         return reading.straight_pattern
 
     def command(self, reading: RadarReading, articulation: float) -> DriveCommand:

@@ -128,6 +128,16 @@ class TileSet:
                 f"{self.hysteresis} m"
             )
 
+    def keep_only(self, key: tuple[int, int] | None) -> None:
+        """Drop every cached tile but ``key``'s (a copy of the environment then copies one
+        tile's data; the others are compiled again when the machine returns to them)."""
+        for other in [k for k in self._cache if k != key]:
+            del self._cache[other]
+
+    def compiled(self) -> list[mujoco.MjModel]:
+        """The tiles' models compiled so far and still cached."""
+        return [model for model, _ in self._cache.values()]
+
     def tile(self, key: tuple[int, int]) -> tuple[mujoco.MjModel, mujoco.MjData]:
         """The compiled model and its data of cell ``key`` (compiled when first asked)."""
         if key in self._cache:

@@ -68,6 +68,11 @@ def make_config(config: EnvCfg | dict[str, Any] | None = None, **overrides: Any)
         config = from_dict(EnvCfg, merge(dataclasses.asdict(config), tree), where="env")
     if config.action_set not in TASKS:
         raise ValueError(f"env.action_set: {config.action_set!r} is not one of {sorted(TASKS)}")
+    if config.follower.handover == "lookahead" and config.radar.lookahead_range <= 0:
+        raise ValueError(
+            "env.follower.handover = 'lookahead' needs the forward-looking side rays: "
+            "set env.radar.lookahead_range > 0 [m]"
+        )
     return config
 
 

@@ -5,7 +5,11 @@ Each radar is a camera in ``assets/lhd/lhd.xml`` (its origin and orientation) wh
 detection when it hits something inside the radar's detection box:
 
 * ``radar_front``: a box ``front_range`` deep ahead of the bucket and ``2 front_half_width`` wide;
-* ``radar_left`` / ``radar_right``: from the front frame's centre line out to ``side_range``.
+* ``radar_left`` / ``radar_right``: from the front frame's centre line out to ``side_range``;
+* with ``lookahead_range > 0``, one more ray from each side radar's origin, ``lookahead_angle``
+  from straight ahead, up to ``lookahead_range``: it sees an opening in a wall a few metres
+  before the side fans do (the ``lookahead`` TCB hand-over). It is cast only by
+  :meth:`Radar.cast` and is no part of any fan or observation.
 
 Readings can come from two equivalent paths: the compiled rangefinder sensors (evaluated by
 MuJoCo every physics step) or :meth:`Radar.cast`, which casts the same rays with
@@ -125,11 +129,21 @@ class RadarReading:
     d_front: float
     d_left: float
     d_right: float
+    lookahead: tuple[float, float] | None = None
+    """Distances along the left and right forward-looking rays to the wall [m], NaN where a ray
+    sees nothing within ``lookahead_range``; None without such rays."""
 
     @property
     def straight_pattern(self) -> bool:
         """The wall-following pattern: nothing ahead, walls on both sides (Algorithm 1, line 2)."""
         return (not self.front_detected) and self.left_detected and self.right_detected
+
+    @property
+    def opening_ahead(self) -> bool:
+        """A forward-looking side ray sees no wall within its reach (needs look-ahead rays)."""
+        if self.lookahead is None:
+            raise ValueError("this reading has no look-ahead rays (RadarCfg.lookahead_range = 0)")
+        return bool(np.isnan(self.lookahead).any())
 
     def all_rays(self) -> np.ndarray:
         """Every ray's distance in a fixed order (front, left, right), NaN for no detection."""
@@ -156,6 +170,7 @@ class Radar:
         self._geomgroup[C.RADAR_GEOM_GROUP] = 1
         self._geomid = {n: np.zeros(len(f.tangents), dtype=np.int32) for n, f in self.fans.items()}
         self._dist = {n: np.zeros(len(f.tangents)) for n, f in self.fans.items()}
+        self._ray_geom = np.zeros(1, dtype=np.int32)
 
     @property
     def has_sensors(self) -> bool:
@@ -192,7 +207,27 @@ class Radar:
                 fan.cutoff,
             )
             raw[name] = dist.copy()
-        return self._reading(raw)
+        reading = self._reading(raw)
+        if self.cfg.lookahead_range > 0:
+            reading.lookahead = self._cast_lookahead(model, data)
+        return reading
+
+    def _cast_lookahead(self, model: mujoco.MjModel, data: mujoco.MjData) -> tuple[float, float]:
+        """The left and right forward-looking rays (see the module docstring)."""
+        cfg = self.cfg
+        ahead = -data.cam_xmat[self.cam_ids[C.RADAR_FRONT]].reshape(3, 3)[:, 2]  # front axis
+        a = math.radians(cfg.lookahead_angle)
+        out = []
+        for name in (C.RADAR_LEFT, C.RADAR_RIGHT):
+            cid = self.cam_ids[name]
+            side = -data.cam_xmat[cid].reshape(3, 3)[:, 2]  # the side radar's axis
+            ray = math.cos(a) * ahead + math.sin(a) * side
+            ray /= np.linalg.norm(ray)
+            d = mujoco.mj_ray(
+                model, data, data.cam_xpos[cid], ray, self._geomgroup, 1, -1, self._ray_geom
+            )
+            out.append(d if 0.0 <= d < cfg.lookahead_range else math.nan)
+        return out[0], out[1]
 
     def read_sensors(self, data: mujoco.MjData) -> RadarReading:
         """The readings of the compiled rangefinder sensors (as of the last physics step)."""
