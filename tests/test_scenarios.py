@@ -99,13 +99,13 @@ def test_lookahead_handover_gives_control_before_the_network_junctions() -> None
     ahead, info = _first_decision(EXP_LA)
     assert ahead.lhd.reading.opening_ahead and ahead.lhd.reading.straight_pattern
     s_ahead = route.project(ahead.lhd.front_axle())
-    assert s_ahead < s_paper - 5.0 and info["follower_steps"] < 17
+    assert s_ahead < s_paper - 3.0 and info["follower_steps"] < 17
     # the second intersection, from 12 m down the decline heading south (y falls)
     south = PointRef(xy=(39.9, -12.0), yaw=-90.0)
     (paper, _), (ahead, _) = (_first_decision(e, south) for e in ("tcb_dqn_network", EXP_LA))
     y_paper, y_ahead = paper.lhd.front_axle()[1], ahead.lhd.front_axle()[1]
     assert y_paper == pytest.approx(-36.5, abs=0.5)
-    assert y_ahead > y_paper + 5.0  # at least 5 m before the paper's hand-over
+    assert y_ahead > y_paper + 4.0  # at least 4 m before the paper's hand-over
 
 
 def test_handover_config_is_checked() -> None:

@@ -5,6 +5,8 @@ environment never branches on the set's name.
   [v, γ, s3, s4] = speed [m/s], articulation [rad], distance from the start and to the goal [m];
 * ``tcb`` (Sec. 3.2): actions decrease, increase γ while driving forward; states
   [v, γ, D_l, D_r, D_f], or [v, γ, D_l, D_r, D_m, D_f] when the scenario has a mid point;
+* ``tcb_hold``: the ``tcb`` actions and hold (drive on at the TCB speed, γ unchanged), the
+  ``tcb`` states (beside the paper, for hand-overs before the junction);
 * ``rich``: forward, backward, left, right, hold; states [v, γ, D_l, D_r, D_front, D_f,
   heading error and distance to the next route node, (D_m)] then every radar ray as a share of
   its detection range (1 = nothing);
@@ -140,6 +142,23 @@ class TcbTask(Task):
         return [h.wheel_speed(d), h.articulation(d), r.d_left, r.d_right, *self._mid_value(), s4]
 
 
+class TcbHoldTask(TcbTask):
+    """The TCB actions and one more, hold: drive on at the TCB speed with the articulation as it
+    is (with a hand-over before the junction, the agent can wait for the turn instead of
+    swinging the machine left and right down the straight drift)."""
+
+    name = "tcb_hold"
+    actions = (Action.DECREASE, Action.INCREASE, None)
+
+    def command(self, action: int | np.ndarray) -> DriveCommand:
+        if self.actions[int(action)] is not None:
+            return super().command(action)
+        env = self.env
+        lhd, tcb_speed = env.cfg.lhd, env.cfg.tcb_speed
+        speed = lhd.max_speed if tcb_speed is None else min(tcb_speed, lhd.max_speed)
+        return DriveCommand(speed=speed, articulation=env.handles.articulation_command(env.data))
+
+
 class RichTask(Task):
     name = "rich"
     actions = (Action.FORWARD, Action.BACKWARD, Action.LEFT, Action.RIGHT, None)
@@ -200,4 +219,6 @@ class CommandTask(RichTask):
         return DriveCommand(speed=speed, articulation=gamma)
 
 
-TASKS: dict[str, type[Task]] = {t.name: t for t in (DqnTask, TcbTask, RichTask, CommandTask)}
+TASKS: dict[str, type[Task]] = {
+    t.name: t for t in (DqnTask, TcbTask, TcbHoldTask, RichTask, CommandTask)
+}
