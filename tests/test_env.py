@@ -57,6 +57,18 @@ def test_gym_make_and_spaces() -> None:
     assert rich.observation_space.shape[0] == 8 + rich.radar.n_rays
 
 
+def test_tcb_hold_drives_on_with_the_articulation_as_it_is() -> None:
+    env = make(action_set="tcb_hold")
+    assert env.action_names() == ["decrease", "increase", "hold"]
+    assert env.observation_names() == make(action_set="tcb").observation_names()
+    env.reset(seed=0)
+    env.step(1)  # increase: turn left
+    gamma = env.handles.articulation_command(env.data)
+    _, _, _, _, info = env.step(2)
+    assert info["command"] == pytest.approx((env.cfg.lhd.max_speed, gamma))
+    assert math.degrees(gamma) == pytest.approx(20.0, abs=0.5)
+
+
 def test_gymnasium_check_env_passes_with_warnings_as_errors() -> None:
     tcb = TcbEnv(scenario=T_JUNCTION)
     for env in (make(action_set="dqn"), make(action_set="tcb"), tcb, make(action_set="rich")):
