@@ -10,11 +10,12 @@ import math
 import numpy as np
 import pytest
 
-from lhd_mujoco.config import PointRef
+from lhd_mujoco.config import PointRef, WallFollowerCfg
+from lhd_mujoco.control.wall_follow import WallFollower
 from lhd_mujoco.envs.history import EpisodeHistory
 from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
 from lhd_mujoco.envs.tcb import TcbEnv
-from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv, make_config
 from lhd_mujoco.learning.experiment import load_experiment
 
 BUNDLED = ("straight", "intersection", "network")
@@ -110,9 +111,11 @@ def test_lookahead_handover_gives_control_before_the_network_junctions() -> None
 
 def test_handover_config_is_checked() -> None:
     with pytest.raises(ValueError, match="lookahead_range"):
-        LhdTunnelEnv(scenario="straight", follower={"handover": "lookahead"})
+        make_config(follower={"handover": "lookahead"})
     with pytest.raises(ValueError, match=r"follower\.handover"):
-        LhdTunnelEnv(scenario="straight", follower={"handover": "early"})
+        make_config(follower={"handover": "early"})
+    with pytest.raises(ValueError, match=r"follower\.handover"):
+        WallFollower(WallFollowerCfg(handover="early"))
 
 
 # --- scenarios on the real scans (skip when the scans are absent) ----------------------------
