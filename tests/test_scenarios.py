@@ -93,20 +93,22 @@ def test_lookahead_handover_gives_control_before_the_network_junctions() -> None
     earlier before intersection 1, and earlier before intersection 2 (from the decline)."""
     paper, info = _first_decision("tcb_dqn_network")
     assert paper.lhd.reading.lookahead is None  # the paper's radar: no extra rays
-    assert info["follower_steps"] == 17
+    # measured with this round's limited-slip differentials (before them: 17 steps, 23.2 m,
+    # y = -36.5: the machine now gets up to speed without a wheel spinning)
+    assert info["follower_steps"] == 15
     route = paper.lhd.scenario.route
     s_paper = route.project(paper.lhd.front_axle())
     first_junction = paper.lhd.scenario.junctions_along_route()[0]
-    assert s_paper == pytest.approx(23.2, abs=0.3) and s_paper < first_junction
+    assert s_paper == pytest.approx(23.8, abs=0.3) and s_paper < first_junction
     ahead, info = _first_decision(EXP_LA)
     assert ahead.lhd.reading.opening_ahead and ahead.lhd.reading.straight_pattern
     s_ahead = route.project(ahead.lhd.front_axle())
-    assert s_ahead < s_paper - 3.0 and info["follower_steps"] < 17
+    assert s_ahead < s_paper - 3.0 and info["follower_steps"] < 15
     # the second intersection, from 12 m down the decline heading south (y falls)
     south = PointRef(xy=(39.9, -12.0), yaw=-90.0)
     (paper, _), (ahead, _) = (_first_decision(e, south) for e in ("tcb_dqn_network", EXP_LA))
     y_paper, y_ahead = paper.lhd.front_axle()[1], ahead.lhd.front_axle()[1]
-    assert y_paper == pytest.approx(-36.5, abs=0.5)
+    assert y_paper == pytest.approx(-35.8, abs=0.5)
     assert y_ahead > y_paper + 4.0  # at least 4 m before the paper's hand-over
 
 
