@@ -64,10 +64,7 @@ class Placer:
 
     def clearance(self, front_axle_xy, yaw: float, z: float):
         """The start clearance of the machine with its front axle at ``front_axle_xy``."""
-        import mujoco
-
         from lhd_mujoco.envs.tunnel_env import _yaw_pitch_quat
-        from lhd_mujoco.machine.lhd import reset_actuator_state
 
         env, cfg = self.env, self.env.cfg
         at = dataclasses.replace(
@@ -76,16 +73,10 @@ class Placer:
             start_yaw=yaw,
         )
         pose, pitch = at.start_pose(cfg.lhd), at.start_pitch(cfg.lhd)
-        if env.tiles is not None:  # the hulls around this placement, as reset would load them
-            env._enter_tile(env.tiles.key((pose.x, pose.y)))
-        m, d = env.model, env.data
-        mujoco.mj_resetData(m, d)
-        adr = env.handles.root_qpos
-        d.qpos[adr : adr + 3] = [pose.x, pose.y, pose.z + cfg.lhd.wheel_radius]
-        d.qpos[adr + 3 : adr + 7] = _yaw_pitch_quat(yaw, pitch)
-        reset_actuator_state(m, d)
-        mujoco.mj_forward(m, d)
-        return env.start_clearance()
+        qpos = np.concatenate(
+            [[pose.x, pose.y, pose.z + cfg.lhd.wheel_radius], _yaw_pitch_quat(yaw, pitch)]
+        )
+        return env.place(qpos)  # as reset places it: in its tile, at rest, mj_forward
 
     def along_route(self, s: float):
         """The clearance of the machine at ``s`` [m] along the scenario's route, facing along it."""

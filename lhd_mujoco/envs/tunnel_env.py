@@ -200,7 +200,7 @@ class LhdTunnelEnv(gym.Env):
         noisy = cfg.start_noise > 0 or cfg.start_yaw_noise > 0
         for _ in range(START_DRAWS if noisy else 1):
             qpos = self._start_qpos(noisy)
-            clear = self._place(qpos)
+            clear = self.place(qpos)
             if not clear.touching:
                 break
         if clear.touching:
@@ -310,8 +310,10 @@ class LhdTunnelEnv(gym.Env):
             qpos[3:7] = _yaw_pitch_quat(yaw0 + dyaw, pitch)
         return qpos
 
-    def _place(self, qpos: np.ndarray):
-        """Put the machine at rest at root pose ``qpos`` (in its tile); its start clearance."""
+    def place(self, qpos: np.ndarray):
+        """Put the machine at rest at root pose ``qpos`` (x, y, z, quaternion; in its tile,
+        actuators reset, ``mj_forward``) and return its start clearance (``start_clearance``):
+        what ``reset`` does at the start, and ``lhd scenario`` at any placement."""
         if self.tiles is not None:
             self._enter_tile(self.tiles.key(qpos[:2]))
         m, d = self.model, self.data
