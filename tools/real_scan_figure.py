@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt
 import mujoco
 import numpy as np
 from matplotlib.patches import Rectangle
+from scipy.spatial import cKDTree
 
 from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
 from lhd_mujoco.recording.episode import EpisodeLog
@@ -40,8 +41,8 @@ def hull_points(mesh_dir: Path, graph: RouteGraph) -> np.ndarray:
     walls = np.array([g for g in range(model.ngeom) if model.geom(g).name.startswith("wall_")])
     verts, _ = world_triangles(model, data, walls)
     line = np.concatenate([e.polyline for e in graph.edges.values()])
-    nearest = np.argmin(np.linalg.norm(verts[:, None, :2] - line[None, ::4, :2], axis=2), axis=1)
-    h = verts[:, 2] - line[::4][nearest, 2]
+    _, nearest = cKDTree(line[:, :2]).query(verts[:, :2])
+    h = verts[:, 2] - line[nearest, 2]
     return verts[(h > 0.6) & (h < 2.4)]
 
 
