@@ -17,7 +17,13 @@ from __future__ import annotations
 
 import argparse
 import copy
+import sys
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import tcb_reachability as reach
 
 from lhd_mujoco.config import parse_override
 from lhd_mujoco.envs.tcb import TcbEnv
@@ -40,7 +46,7 @@ def main() -> None:
         kwargs.update(parse_override(item))
     env = TcbEnv(**kwargs)
     env.reset(seed=args.seed)
-    model = env.lhd.model
+    reach._share_tiles(env)
     t0 = time.perf_counter()
     frontier: list[tuple[TcbEnv, list[int]]] = [(env, [])]
     goals: list[list[int]] = []
@@ -48,7 +54,7 @@ def main() -> None:
     while frontier:
         node, seq = frontier.pop()
         for action in range(env.action_space.n):
-            child = copy.deepcopy(node, {id(model): model})  # share the (read-only) model
+            child = copy.deepcopy(node, reach._shared_models(node))  # models shared
             _, _, terminated, truncated, info = child.step(action)
             steps += 1
             if info["goal_reached"]:
