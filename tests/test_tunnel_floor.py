@@ -73,9 +73,76 @@ def test_the_trail_goes_the_block_stays() -> None:
 
 def test_without_the_coverage_test_the_trail_stays_as_rock() -> None:
     """The trail joins the wall: as one cluster with the rock and one plan component with
-    the wall, the older tests (small clusters, small obstacles) keep much of it."""
+    the wall, the older tests (small clusters, small obstacles) keep much of it (the
+    floating and person tests, below, off too)."""
     pts, trail, _ = _scene()
-    params = dataclasses.replace(FloorParams(), wall_coverage=0.0)
+    params = dataclasses.replace(FloorParams(), wall_coverage=0.0, float_gap=0.0, person_height=0.0)
     fm = _floor(pts, params)
     band = trail & (pts[:, 2] > params.wall_band[0])
     assert fm.clutter[band].mean() < 0.7
+
+
+def _blob(rng, centre, n, z0, z1, radius=0.15) -> np.ndarray:
+    xy = np.asarray(centre) + rng.normal(scale=radius, size=(n, 2))
+    return np.column_stack([xy, rng.uniform(z0, z1, n)])
+
+
+def _ring(rng, centre, radius=1.0) -> np.ndarray:
+    """A handheld scanner's operator turning on the spot: his body swept round a half
+    circle, 0.3-1.9 m high (500 points: a surface as dense as the rock's)."""
+    a = rng.uniform(0.0, np.pi, 500)
+    r = radius + rng.normal(scale=0.03, size=500)
+    return np.column_stack(
+        [centre[0] + r * np.cos(a), centre[1] + r * np.sin(a), rng.uniform(0.3, 1.9, 500)]
+    )
+
+
+def _people_scene() -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """A 30 x 5 m drift: an operator's trail (sparse blobs every metre, x 2-10, at y -1, 0,
+    +1), his dense turning ring at its end (x 10) and a blob floating at chest height
+    0.3 m off the right wall (x 6); off the trail the same ring (x 25) and a 2.3 m high
+    0.8 x 0.8 m post (x 19)."""
+    rng = np.random.default_rng(2)
+    parts = {
+        "tube": tube_points(length=30.0),
+        "trail": np.concatenate(
+            [_blob(rng, (x, y), 15, 1.0, 1.8) for x in range(2, 11) for y in (-1.0, 0.0, 1.0)]
+        ),
+        "ring": _ring(rng, (10.0, 0.0)),
+        "floating": _blob(rng, (6.0, -2.2), 200, 1.0, 1.8, radius=0.08),
+        "far_ring": _ring(rng, (25.0, 0.0)),
+    }
+    g = np.arange(-0.4, 0.4001, 0.1)
+    zs = np.arange(0.0, 2.3, 0.1)
+    sides = [(u, v, z) for z in zs for u in g for v in (-0.4, 0.4)]  # along x, across y
+    parts["post"] = np.array(
+        [(19.0 + u, v, z) for u, v, z in sides] + [(19.0 + v, u, z) for u, v, z in sides]
+    )
+    pts = np.concatenate(list(parts.values()))
+    kind = np.repeat(np.arange(len(parts)), [len(p) for p in parts.values()])
+    return pts, {name: kind == i for i, name in enumerate(parts)}
+
+
+def test_the_operator_where_he_stood_and_beside_the_wall_goes() -> None:
+    """A dense blob on the trail (where the operator turned) and one floating at chest
+    height beside the wall are traces, however many points; the same blob off the trail
+    and a post taller than a person stay (and are reported)."""
+    pts, part = _people_scene()
+    params = FloorParams()
+    fm = _floor(pts, params)
+    band = (pts[:, 2] > params.wall_band[0]) & (pts[:, 2] < params.wall_band[1])
+    for name in ("trail", "ring", "floating"):
+        assert fm.clutter[part[name] & band].mean() > 0.95, name
+    for name in ("far_ring", "post"):
+        assert fm.clutter[part[name]].mean() < 0.05, name
+    standing = F.standing_clutter(pts, fm, params)
+    assert sorted(round(c["xyz"][0]) for c in standing) == [19, 25]
+    assert F.transients(pts, fm)["points"] >= (part["trail"] | part["ring"]).sum() * 0.9
+
+
+def test_without_the_person_and_floating_tests_the_operator_stays() -> None:
+    pts, part = _people_scene()
+    params = dataclasses.replace(FloorParams(), person_height=0.0, float_gap=0.0)
+    fm = _floor(pts, params)
+    assert fm.clutter[part["ring"]].mean() < 0.5
+    assert fm.clutter[part["floating"]].mean() < 0.5

@@ -120,6 +120,61 @@ def _solid_columns(
     return occupied.sum(axis=2) >= params.wall_coverage * top
 
 
+def _floating(raster: Raster, xy: np.ndarray, h: np.ndarray, params: FloorParams) -> np.ndarray:
+    """(N,) bool per point: in a plan cell whose points above the floor and below the wall
+    band's top all lie between ``float_gap`` above the band's foot and ``float_gap`` below
+    its top (see ``FloorParams.float_gap``)."""
+    lo, hi = params.wall_band
+    gap = params.float_gap
+    if gap <= 0.0 or not len(h):
+        return np.zeros(len(h), dtype=bool)
+    ok = raster.inside(xy) & (h > 0.25) & (h < hi)  # the roof above a gap does not count
+    iy, ix = raster.index(xy[ok])
+    key = iy * raster.shape[1] + ix
+    low = np.full(raster.size, np.inf)
+    high = np.full(raster.size, -np.inf)
+    np.minimum.at(low, key, h[ok])
+    np.maximum.at(high, key, h[ok])
+    floats = (np.isfinite(low) & (low >= lo + gap) & (high <= hi - gap)).reshape(raster.shape)
+    # small pieces only: a large overhang (a parked machine's body over its wheels) stays
+    label, n = ndimage.label(floats, structure=np.ones((3, 3)))
+    area = np.bincount(label.ravel(), minlength=n + 1) * raster.cell**2
+    floats = (floats & (area[label] <= params.float_max_area)).ravel()
+    out = np.zeros(len(h), dtype=bool)
+    out[np.flatnonzero(ok)] = floats[key]
+    return out
+
+
+def _people(
+    raster: Raster,
+    xy: np.ndarray,
+    h: np.ndarray,
+    label: np.ndarray,
+    traces: np.ndarray,
+    interior: np.ndarray,
+    params: FloorParams,
+) -> np.ndarray:
+    """(N,) bool per point of the clusters ``label`` (the points above the floor): clusters
+    standing free in the ``interior`` no taller than ``person_height`` and no larger than
+    ``person_area`` in plan whose points mostly lie within 1 m of the ``traces`` already
+    removed (see ``FloorParams.person_height``)."""
+    if params.person_height <= 0.0 or not traces.any() or not len(h):
+        return np.zeros(len(h), dtype=bool)
+    trail = ndimage.binary_dilation(raster.count(xy[traces]) > 0, disk(1.0 / raster.cell))
+    ok = raster.inside(xy)
+    iy, ix = raster.index(np.where(ok[:, None], xy, raster.origin))
+    n = int(label.max()) + 1
+    count = np.bincount(label, minlength=n)
+    free = np.bincount(label, weights=ok & interior[iy, ix], minlength=n) == count
+    on_trail = np.bincount(label, weights=ok & trail[iy, ix], minlength=n) >= 0.5 * count
+    top = np.zeros(n)
+    np.maximum.at(top, label, np.where(h < params.min_roof_height, h, 0.0))
+    cells = np.unique(label.astype(np.int64) * raster.size + iy * raster.shape[1] + ix)
+    area = np.bincount(cells // raster.size, minlength=n) * raster.cell**2
+    person = free & on_trail & (top <= params.person_height) & (area <= params.person_area)
+    return person[label] & (h < params.min_roof_height)
+
+
 def estimate_floor(
     points: np.ndarray, normals: np.ndarray, params: FloorParams, path: str = "scan"
 ) -> FloorModel:
@@ -180,6 +235,8 @@ def estimate_floor(
             f"{100 * clutter.mean():.0f}% of the points are scattered in the open space: "
             "not a scan of a tunnel's walls",
         )
+    clutter[above] |= _people(raster, xy[above], h[above], label, clutter[above], interior, params)
+    clutter |= _floating(raster, xy, h, params) & domain[iy, ix]
     band = (h > params.wall_band[0]) & (h < params.wall_band[1]) & ~clutter
     walls_all = raster.count(xy[band]) > 0
     solid = _solid_columns(raster, xy[band], h[band], params) & walls_all

@@ -119,6 +119,24 @@ class FloorParams:
     up, while the scanner's operator and people walking through a
     handheld map leave sparse traces in the open space (removed as clutter, listed in the
     manifest's ``floor.transients``). 0 counts any point (every trace stays, as rock)."""
+    float_gap: float = 0.2
+    """Points in a plan cell (``cell``, no neighbours) whose points above the floor and under
+    the ``wall_band``'s top all lie at least this much [m] above the band's foot and below
+    its top float in the open space: a handheld scanner's operator at chest height (on the
+    real drift blobs of 0.8-1.9 m beside the walls, where the coverage test sees the wall's
+    points), removed however dense. Rock and standing things reach the floor, hanging ones
+    the roof (0 turns the test off)."""
+    float_max_area: float = 0.6
+    """Largest plan area [m^2] of such floating cells (joined at their corners) removed: a
+    larger overhang at chest height (a parked machine's body over its wheels) stays."""
+    person_height: float = 2.0
+    """Things standing free in the open space no taller than this [m] and no larger than
+    ``person_area``, whose points mostly lie within 1 m of the traces already removed, are
+    people (a handheld scanner's operator where he stood or turned, leaving a denser blob
+    on his trail): removed and listed with the traces. Rock reaches the roof; parked
+    equipment is taller or larger (0 turns the test off)."""
+    person_area: float = 6.0
+    """Largest plan area [m^2] (cells of ``cell`` holding its points) of such a blob."""
     edge_margin: float = 0.3
     """Real floor points within this distance [m] of a wall are kept (the wall foot)."""
     min_area: float = 15.0
