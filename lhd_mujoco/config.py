@@ -45,6 +45,10 @@ class LhdCfg:
     height_scale: float = 1.0
     """Frame geometry along z (above the axles: cab, hood, boom pivot) relative to ``lhd.xml``
     [-]."""
+    ground_clearance: float = 0.0
+    """Generated presets: the frames' boxes end at least this high above the floor [m] (their
+    lower faces are raised; 0 keeps ``lhd.xml``'s proportions, which put a small machine's
+    belly on smaller wheels close to the floor)."""
     operating_mass: float = 37500.0
     """Empty operating mass of the machine [kg]: every body's mass is scaled to sum to it."""
     tyre_width: float = 0.67
@@ -326,6 +330,20 @@ class WallFollowerCfg:
     """Largest articulation the follower steers to [deg] (keeps the bang-bang from winding up)."""
     speed: float = 6.0 * KMH
     """Forward speed command [m/s]."""
+    steering: str = "paper"
+    """How the follower steers: ``paper`` as Algorithm 1 (away from a side nearer than
+    ``safe_distance``, else straight on); ``centre`` towards the middle of what the radars
+    see (both side fans and whatever stands in the front box, on the side it stands),
+    aligned with the walls the side fans see: a drift wider than the machine needs it,
+    where Algorithm 1 drives straight on at whatever heading it has until a side is unsafe,
+    and obstacles ahead are only seen by the front box."""
+    centre_gain: float = 0.6
+    """``centre`` steering: articulation atan(gain * offset / speed) towards the middle [1/s]."""
+    centre_align: float = 0.5
+    """``centre`` steering: share of the walls' direction (relative to the machine's) it
+    steers by (real walls are rough: a full share follows their bumps)."""
+    centre_max_steer: float = 25.0
+    """``centre`` steering: largest articulation it steers to [deg]."""
     handover: str = "paper"
     """When the follower keeps control (``lhd_mujoco.envs.tcb``): ``paper`` while the radar shows
     the straight-drift pattern (Algorithm 1, line 2); ``lookahead`` only while, besides, both

@@ -78,6 +78,7 @@ def test_envelope_matches_the_published_outline(name: str) -> None:
     assert e.width == pytest.approx(p.width, rel=0.03)
     assert e.height == pytest.approx(p.height, rel=0.03)
     assert 0.05 < e.ground_clearance < 0.6
+    assert e.ground_clearance >= cfg.ground_clearance - 1e-3  # the belly raised to it
     assert (e.axle_front, e.axle_rear) == (cfg.front_axle_to_joint, cfg.rear_axle_to_joint)
     assert e.max_articulation == cfg.articulation_max
 

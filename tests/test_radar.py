@@ -54,6 +54,32 @@ def test_front_box_detects_the_end_wall_only_within_range() -> None:
     assert not near.straight_pattern
 
 
+def test_hit_points_lie_on_the_walls_in_the_front_frames_plane() -> None:
+    """Every ray's hit as a point in the front frame's plane (x forward, y left, from the
+    hinge): the side fans' on the walls 2.5 m either side of a machine 0.4 m left of the
+    centre line, turned 10 deg left; the front fan's on the end wall (its outer rays on a
+    side wall), also beyond its detection box."""
+    tunnel = straight_drift(length=40.0, width=5.0)
+    yaw = math.radians(10.0)
+    m = build_scene(tunnel, Pose(33.0, 0.4, yaw))
+    d = fresh(m)
+    reading = Radar(m, RadarCfg()).cast(m, d)
+    hinge = d.body(C.FRONT_FRAME).xpos[:2]
+    rot = d.body(C.FRONT_FRAME).xmat.reshape(3, 3)[:2, :2]  # the frame is level here
+    assert math.atan2(rot[1, 0], rot[0, 0]) == pytest.approx(yaw, abs=0.02)
+    world = {k: hinge + p @ rot.T for k, p in reading.points.items()}
+    assert world[C.RADAR_LEFT][:, 1] == pytest.approx(2.5, abs=1e-3)
+    assert world[C.RADAR_RIGHT][:, 1] == pytest.approx(-2.5, abs=1e-3)
+    front = world[C.RADAR_FRONT]
+    hit = np.isfinite(front[:, 0])
+    on_end = np.isclose(front[hit, 0], 40.0, atol=1e-3)
+    on_side = np.isclose(np.abs(front[hit, 1]), 2.5, atol=1e-3)
+    assert on_end.sum() >= 5 and np.all(on_end | on_side)
+    assert np.isnan(reading.dist[C.RADAR_FRONT]).sum() > np.isnan(front[:, 0]).sum()
+    origin = hinge + reading.origins[C.RADAR_FRONT] @ rot.T
+    assert origin == pytest.approx(d.camera(C.RADAR_FRONT).xpos[:2], abs=1e-4)
+
+
 def test_side_box_sees_an_opening_as_nothing() -> None:
     tunnel = t_junction(stem=40.0, arm=25.0, width=5.0)
     jx, jy = tunnel.junction

@@ -12,12 +12,23 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from lhd_mujoco import names as C
 from lhd_mujoco.config import WallFollowerCfg
 from lhd_mujoco.machine.drive import DriveCommand
 from lhd_mujoco.machine.radar import RadarReading
 
 #: The hand-overs :meth:`WallFollower.in_control` knows (``WallFollowerCfg.handover``).
 HANDOVERS = ("paper", "lookahead")
+#: The steering laws :meth:`WallFollower.command` knows (``WallFollowerCfg.steering``).
+STEERINGS = ("paper", "centre")
+#: Least spread along the machine [m] of a side fan's detections that gives a wall's direction.
+_MIN_WALL_SPREAD = 0.5
+#: Room [m] a thing seen by the front fan gives per metre it lies ahead of the fan.
+_AHEAD_ROOM = 0.3
+#: Largest rms distance [m] of a side fan's detections from their fitted line for a wall.
+_MAX_WALL_SCATTER = 0.15
 
 
 class WallFollower:
@@ -28,6 +39,10 @@ class WallFollower:
         if self.cfg.handover not in HANDOVERS:
             raise ValueError(
                 f"follower.handover: {self.cfg.handover!r} is not one of {', '.join(HANDOVERS)}"
+            )
+        if self.cfg.steering not in STEERINGS:
+            raise ValueError(
+                f"follower.steering: {self.cfg.steering!r} is not one of {', '.join(STEERINGS)}"
             )
 
     def in_control(self, reading: RadarReading) -> bool:
@@ -40,6 +55,8 @@ class WallFollower:
 
     def command(self, reading: RadarReading, articulation: float) -> DriveCommand:
         """The drive command for the next decision (``articulation`` = current command [rad])."""
+        if self.cfg.steering == "centre":
+            return DriveCommand(speed=self.cfg.speed, articulation=self._centre(reading))
         cfg = self.cfg
         left_unsafe = reading.d_left < cfg.safe_distance
         right_unsafe = reading.d_right < cfg.safe_distance
@@ -59,3 +76,45 @@ class WallFollower:
         if abs(target) > limit and abs(target) > abs(articulation):
             target = math.copysign(max(limit, min(abs(articulation), abs(target))), target)
         return DriveCommand(speed=cfg.speed, articulation=target)
+
+    def _centre(self, reading: RadarReading) -> float:
+        """``centre`` steering: the walls' direction plus atan(gain * offset / speed), where
+        the offset [m] is half the difference of the room on the left and on the right
+        (nearest detection of each side fan, or of the front box on that side)."""
+        cfg = self.cfg
+        if reading.points is None or reading.origins is None:
+            raise ValueError("centre steering needs the radar's detection points")
+        pts = {k: v[np.isfinite(v[:, 0])] for k, v in reading.points.items()}
+        left, right, front = pts[C.RADAR_LEFT], pts[C.RADAR_RIGHT], pts[C.RADAR_FRONT]
+        # the walls' direction from fans that see a wall with every ray (not an opening's edge)
+        walls = [
+            pts[k] for k in (C.RADAR_LEFT, C.RADAR_RIGHT) if len(pts[k]) == len(reading.points[k])
+        ]
+        # room on each side up to the safe distance: more (an opening, a wide drift) does
+        # not pull the machine over. A thing in the front fan counts on the side it lies,
+        # as more room the farther ahead it is (a wall far ahead is a bend, not a threat).
+        ahead = np.maximum(front[:, 0] - reading.origins[C.RADAR_FRONT][0], 0.0)
+        seen = np.abs(front[:, 1]) + _AHEAD_ROOM * ahead
+        on_left = front[:, 1] >= 0.0
+        room_left = min([cfg.safe_distance, *left[:, 1], *seen[on_left]])
+        room_right = min([cfg.safe_distance, *(-right[:, 1]), *seen[~on_left]])
+        offset = 0.5 * (room_left - room_right)
+        target = cfg.centre_align * _walls_heading(*walls) + math.atan(
+            cfg.centre_gain * offset / max(cfg.speed, 0.5)
+        )
+        limit = math.radians(cfg.centre_max_steer)
+        return float(np.clip(target, -limit, limit))
+
+
+def _walls_heading(*walls: np.ndarray) -> float:
+    """The walls' mean direction [rad] relative to the machine's heading (positive: they
+    turn left), from straight-line fits of each side fan's detections (0 without any)."""
+    slopes = []
+    for pts in walls:
+        if len(pts) < 3 or np.ptp(pts[:, 0]) < _MIN_WALL_SPREAD:
+            continue
+        fit, res, *_ = np.polyfit(pts[:, 0], pts[:, 1], 1, full=True)
+        if len(res) and math.sqrt(res[0] / len(pts)) > _MAX_WALL_SCATTER:
+            continue  # no straight wall (a corner, an opening's edge)
+        slopes.append(fit[0])
+    return math.atan(float(np.mean(slopes))) if slopes else 0.0

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import mujoco
 
+from lhd_mujoco import names as C
 from lhd_mujoco import paths
 from lhd_mujoco.machine.lhd import _apply, machine_xml, scale_machine
 from lhd_mujoco.machine.presets import PRESETS, machine
@@ -34,8 +35,30 @@ def preset_xml(name: str) -> str:
         cfg.wheel_radius / base.wheel_radius,
     )
     _apply(spec, cfg)
+    if cfg.ground_clearance > 0:
+        _raise_bellies(spec, cfg.ground_clearance - cfg.wheel_radius)
     spec.compile()
     return _HEADER.format(name=name) + spec.to_xml()
+
+
+def _raise_bellies(spec: mujoco.MjSpec, bottom: float) -> None:
+    """Raise the lower face of every frame box (collision and visual) reaching below
+    ``bottom`` [m, hinge height = 0] to it, keeping its upper face."""
+    for body_name in (C.REAR_FRAME, C.FRONT_FRAME):
+        body = spec.body(body_name)
+        # the front frame hangs from the rear one at the hinge, level with it
+        z0 = 0.0 if body_name == C.REAR_FRAME else float(body.pos[2])
+        for geom in body.geoms:
+            if geom.type != mujoco.mjtGeom.mjGEOM_BOX:
+                continue
+            top = z0 + geom.pos[2] + geom.size[2]
+            low = z0 + geom.pos[2] - geom.size[2]
+            if low >= bottom:
+                continue
+            if top <= bottom:
+                raise ValueError(f"{geom.name}: lies wholly below the ground clearance")
+            geom.size = [geom.size[0], geom.size[1], 0.5 * (top - bottom)]
+            geom.pos = [geom.pos[0], geom.pos[1], 0.5 * (top + bottom) - z0]
 
 
 def generated() -> dict[str, Path]:

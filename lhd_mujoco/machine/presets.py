@@ -31,6 +31,7 @@ PRESETS: dict[str, LhdCfg] = {
         length_scale=0.574,
         width_scale=0.577,
         height_scale=1.0,
+        ground_clearance=0.2,
     ),
     # 10-t class, Sandvik LH410 / Epiroc ST1030 size; 17.5R25 tyres.
     "lhd_10t": LhdCfg(

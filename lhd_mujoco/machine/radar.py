@@ -132,6 +132,12 @@ class RadarReading:
     lookahead: tuple[float, float] | None = None
     """Distances along the left and right forward-looking rays to the wall [m], NaN where a ray
     sees nothing within ``lookahead_range``; None without such rays."""
+    points: dict[str, np.ndarray] | None = None
+    """Where each ray hits (n, 2), in its detection box or beyond it up to the fan's reach
+    (the longest ray of its box), in the front frame's horizontal plane [m]: x forward, y to
+    the left, from the frame's origin (the articulation hinge); NaN where it hits nothing."""
+    origins: dict[str, np.ndarray] | None = None
+    """Each fan's origin (2,) in that plane [m]."""
 
     @property
     def straight_pattern(self) -> bool:
@@ -171,6 +177,14 @@ class Radar:
         self._geomid = {n: np.zeros(len(f.tangents), dtype=np.int32) for n, f in self.fans.items()}
         self._dist = {n: np.zeros(len(f.tangents)) for n, f in self.fans.items()}
         self._ray_geom = np.zeros(1, dtype=np.int32)
+        # each fan's origin and ray directions in its body's (the front frame's) plane
+        self._plane: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for name, fan in self.fans.items():
+            cid = self.cam_ids[name]
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, model.cam_quat[cid])
+            dirs = fan.dirs_cam @ rot.reshape(3, 3).T
+            self._plane[name] = (np.array(model.cam_pos[cid][:2]), dirs[:, :2])
 
     @property
     def has_sensors(self) -> bool:
@@ -244,10 +258,14 @@ class Radar:
     def _reading(self, raw: dict[str, np.ndarray]) -> RadarReading:
         dist: dict[str, np.ndarray] = {}
         along: dict[str, float] = {}
+        points: dict[str, np.ndarray] = {}
         for name, fan in self.fans.items():
             d = raw[name]
             hit = (d >= 0.0) & (d < fan.limits)
             dist[name] = np.where(hit, d, np.nan)
+            origin, dirs = self._plane[name]
+            seen = np.where((d >= 0.0) & (d < fan.cutoff), d, np.nan)
+            points[name] = origin + seen[:, None] * dirs
             axial = d / np.sqrt(1.0 + fan.tangents**2)
             along[name] = float(axial[hit].min()) if hit.any() else fan.depth
         return RadarReading(
@@ -258,4 +276,6 @@ class Radar:
             d_front=along[C.RADAR_FRONT],
             d_left=along[C.RADAR_LEFT],
             d_right=along[C.RADAR_RIGHT],
+            points=points,
+            origins={name: plane[0] for name, plane in self._plane.items()},
         )

@@ -120,7 +120,9 @@ def _solid_columns(
     return occupied.sum(axis=2) >= params.wall_coverage * top
 
 
-def _floating(raster: Raster, xy: np.ndarray, h: np.ndarray, params: FloorParams) -> np.ndarray:
+def _floating(
+    raster: Raster, xy: np.ndarray, h: np.ndarray, level: np.ndarray, params: FloorParams
+) -> np.ndarray:
     """(N,) bool per point: in a plan cell whose points above the floor and below the wall
     band's top all lie between ``float_gap`` above the band's foot and ``float_gap`` below
     its top (see ``FloorParams.float_gap``)."""
@@ -135,11 +137,18 @@ def _floating(raster: Raster, xy: np.ndarray, h: np.ndarray, params: FloorParams
     high = np.full(raster.size, -np.inf)
     np.minimum.at(low, key, h[ok])
     np.maximum.at(high, key, h[ok])
-    floats = (np.isfinite(low) & (low >= lo + gap) & (high <= hi - gap)).reshape(raster.shape)
-    # small pieces only: a large overhang (a parked machine's body over its wheels) stays
+    # a level surface there is the top of something standing (a block, a machine), no trace
+    tops = np.bincount(key, weights=level[ok], minlength=raster.size)
+    tops = tops > 0.5 * np.bincount(key, minlength=raster.size)
+    floats = np.isfinite(low) & (low >= lo + gap) & (high <= hi - gap) & ~tops
+    floats = floats.reshape(raster.shape)
+    # small pieces, or pieces no taller than a person: a large overhang reaching higher (a
+    # parked machine's body over its wheels) stays
     label, n = ndimage.label(floats, structure=np.ones((3, 3)))
     area = np.bincount(label.ravel(), minlength=n + 1) * raster.cell**2
-    floats = (floats & (area[label] <= params.float_max_area)).ravel()
+    top = ndimage.maximum(high.reshape(raster.shape), label, index=np.arange(n + 1))
+    person = (area <= params.float_max_area) | (top <= params.person_height)
+    floats = (floats & person[label]).ravel()
     out = np.zeros(len(h), dtype=bool)
     out[np.flatnonzero(ok)] = floats[key]
     return out
@@ -236,7 +245,7 @@ def estimate_floor(
             "not a scan of a tunnel's walls",
         )
     clutter[above] |= _people(raster, xy[above], h[above], label, clutter[above], interior, params)
-    clutter |= _floating(raster, xy, h, params) & domain[iy, ix]
+    clutter |= _floating(raster, xy, h, level, params) & domain[iy, ix]
     band = (h > params.wall_band[0]) & (h < params.wall_band[1]) & ~clutter
     walls_all = raster.count(xy[band]) > 0
     solid = _solid_columns(raster, xy[band], h[band], params) & walls_all

@@ -127,8 +127,10 @@ class FloorParams:
     points), removed however dense. Rock and standing things reach the floor, hanging ones
     the roof (0 turns the test off)."""
     float_max_area: float = 0.6
-    """Largest plan area [m^2] of such floating cells (joined at their corners) removed: a
-    larger overhang at chest height (a parked machine's body over its wheels) stays."""
+    """Such floating cells (joined at their corners) are removed when they cover at most this
+    plan area [m^2] or reach no higher than ``person_height``: a larger overhang reaching
+    higher (a parked machine's body over its wheels) stays. (A long low overhang on legs, a
+    conveyor's belt, would go: set ``float_gap`` 0 for such a drift.)"""
     person_height: float = 2.0
     """Things standing free in the open space no taller than this [m] and no larger than
     ``person_area``, whose points mostly lie within 1 m of the traces already removed, are

@@ -45,19 +45,19 @@
     <body name="rear_frame" childclass="lhd" pos="0 0 0.53">
       <inertial pos="-1.8942 0 0.325" mass="3989.33" diaginertia="1825.35 4271.09 3942.19"/>
       <joint name="root" type="free"/>
-      <geom name="rear_chassis" class="collision" size="1.5211 0.3462 0.5" pos="-1.6933 0 0.075" type="box"/>
+      <geom name="rear_chassis" class="collision" size="1.5211 0.3462 0.4525" pos="-1.6933 0 0.1225" type="box"/>
       <geom name="rear_hood" class="collision" size="0.7462 0.7501 0.8" pos="-2.4682 0 0.525" type="box"/>
       <geom name="rear_fenders" class="collision" size="0.574 0.7501 0.075" pos="-1.148 0 1.05" type="box"/>
       <geom name="cab" class="collision" size="0.574 0.3462 0.225" pos="-1.0906 0.4039 1.35" type="box"/>
-      <geom name="rear_hitch" class="collision" size="0.2009 0.25965 0.35" pos="-0.2009 0 0" type="box"/>
-      <geom name="rear_chassis_vis" class="visual" size="1.5211 0.3462 0.5" pos="-1.6933 0 0.075" type="box"/>
+      <geom name="rear_hitch" class="collision" size="0.2009 0.25965 0.34" pos="-0.2009 0 0.01" type="box"/>
+      <geom name="rear_chassis_vis" class="visual" size="1.5211 0.3462 0.4525" pos="-1.6933 0 0.1225" type="box"/>
       <geom name="rear_hood_vis" class="visual" size="0.7462 0.7501 0.8" pos="-2.4682 0 0.525" type="box"/>
       <geom name="rear_grille_vis" class="visual_dark" size="0.01148 0.577 0.55" pos="-3.22014 0 0.6" type="box"/>
       <geom name="rear_fenders_vis" class="visual" size="0.574 0.7501 0.075" pos="-1.148 0 1.05" type="box"/>
       <geom name="cab_vis" class="visual" size="0.574 0.3462 0.125" pos="-1.0906 0.4039 1.25" type="box"/>
       <geom name="cab_roof_vis" class="visual_dark" size="0.6027 0.37505 0.03" pos="-1.0906 0.4039 1.55" type="box"/>
       <geom name="cab_window_vis" class="visual_glass" size="0.5453 0.33466 0.09" pos="-1.0906 0.4039 1.43" type="box"/>
-      <geom name="rear_hitch_vis" class="visual_dark" size="0.2009 0.25965 0.35" pos="-0.2009 0 0" type="box"/>
+      <geom name="rear_hitch_vis" class="visual_dark" size="0.2009 0.25965 0.34" pos="-0.2009 0 0.01" type="box"/>
       <site name="rear_axle" pos="-1.15 0 0"/>
       <site name="hinge"/>
       <site name="rear_end" pos="-3.2144 0 0"/>
@@ -79,11 +79,11 @@
       <body name="front_frame">
         <inertial pos="0.9184 0 0.2" mass="1877.33" diaginertia="485.363 815.902 597.266"/>
         <joint name="articulation" range="-0.733038 0.733038" damping="1546.34"/>
-        <geom name="front_chassis" class="collision" size="0.7749 0.25965 0.525" pos="0.9471 0 0.1" type="box"/>
+        <geom name="front_chassis" class="collision" size="0.7749 0.25965 0.4775" pos="0.9471 0 0.1475" type="box"/>
         <geom name="front_fenders" class="collision" size="0.5166 0.7501 0.065" pos="1.0332 0 1.04" type="box"/>
         <geom name="boom_tower" class="collision" size="0.1722 0.25965 0.45" pos="0.4018 0 1.1" type="box"/>
         <geom name="front_hitch" class="collision" size="0.1722 0.2308 0.3" pos="0.1722 0 0" type="box"/>
-        <geom name="front_chassis_vis" class="visual" size="0.7749 0.25965 0.525" pos="0.9471 0 0.1" type="box"/>
+        <geom name="front_chassis_vis" class="visual" size="0.7749 0.25965 0.4775" pos="0.9471 0 0.1475" type="box"/>
         <geom name="front_fenders_vis" class="visual" size="0.5166 0.7501 0.065" pos="1.0332 0 1.04" type="box"/>
         <geom name="boom_tower_vis" class="visual" size="0.1722 0.25965 0.45" pos="0.4018 0 1.1" type="box"/>
         <geom name="front_hitch_vis" class="visual_dark" size="0.1722 0.2308 0.3" pos="0.1722 0 0" type="box"/>
