@@ -333,10 +333,10 @@ class WallFollowerCfg:
     steering: str = "paper"
     """How the follower steers: ``paper`` as Algorithm 1 (away from a side nearer than
     ``safe_distance``, else straight on); ``centre`` towards the middle of what the radars
-    see (both side fans and whatever stands in the front box, on the side it stands),
-    aligned with the walls the side fans see: a drift wider than the machine needs it,
-    where Algorithm 1 drives straight on at whatever heading it has until a side is unsafe,
-    and obstacles ahead are only seen by the front box."""
+    see (the side fans' hits and the front fan's, on the side they lie, up to
+    ``safe_distance`` a side), aligned with the walls the side fans see. A drift wider than
+    the machine needs it: there Algorithm 1 drives straight on at whatever heading it has
+    until a side is unsafe, and sees a thing ahead only once it is beside the machine."""
     centre_gain: float = 0.6
     """``centre`` steering: articulation atan(gain * offset / speed) towards the middle [1/s]."""
     centre_align: float = 0.5

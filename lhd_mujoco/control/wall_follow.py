@@ -78,9 +78,11 @@ class WallFollower:
         return DriveCommand(speed=cfg.speed, articulation=target)
 
     def _centre(self, reading: RadarReading) -> float:
-        """``centre`` steering: the walls' direction plus atan(gain * offset / speed), where
-        the offset [m] is half the difference of the room on the left and on the right
-        (nearest detection of each side fan, or of the front box on that side)."""
+        """``centre`` steering: ``centre_align`` x the walls' direction plus atan(gain x
+        offset / speed), where the offset [m] is half the difference of the room on the left
+        and on the right: each side's nearest hit of its side fan or of the front fan on that
+        side (a front hit counting ``_AHEAD_ROOM`` more per metre ahead), at most
+        ``safe_distance``."""
         cfg = self.cfg
         if reading.points is None or reading.origins is None:
             raise ValueError("centre steering needs the radar's detection points")
