@@ -334,9 +334,14 @@ class WallFollowerCfg:
     """How the follower steers: ``paper`` as Algorithm 1 (away from a side nearer than
     ``safe_distance``, else straight on); ``centre`` towards the middle of what the radars
     see (the side fans' hits and the front fan's, on the side they lie, up to
-    ``safe_distance`` a side), aligned with the walls the side fans see. A drift wider than
+    ``centre_room`` a side), aligned with the walls the side fans see. A drift wider than
     the machine needs it: there Algorithm 1 drives straight on at whatever heading it has
     until a side is unsafe, and sees a thing ahead only once it is beside the machine."""
+    centre_room: float = 2.2
+    """``centre`` steering: room [m] from the centre line a side counts up to: more (an
+    opening, a wide drift) does not pull the machine over. (Measured on the real main drift
+    east of junction 1, 3-t class, 14 starts 0.25 m apart: 2.2 reaches the goal from every
+    one; 1.8, Algorithm 1's safe distance, touches the rubble at junction 5 from 2 of 7.)"""
     centre_gain: float = 0.6
     """``centre`` steering: articulation atan(gain * offset / speed) towards the middle [1/s]."""
     centre_align: float = 0.5

@@ -71,9 +71,7 @@ def test_it_turns_with_the_walls() -> None:
 def test_it_moves_away_from_a_near_wall_and_from_a_thing_ahead() -> None:
     cfg = CENTRE.cfg
     near_left = _steer(_reading(_wall(1.0), _wall(-2.5)))
-    expected = math.degrees(
-        math.atan(cfg.centre_gain * 0.5 * (1.0 - cfg.safe_distance) / cfg.speed)
-    )
+    expected = math.degrees(math.atan(cfg.centre_gain * 0.5 * (1.0 - cfg.centre_room) / cfg.speed))
     assert near_left == pytest.approx(expected, abs=1e-6) and near_left < -5.0
     # a post 3 m ahead of the front fan, 0.5 m left of the centre line: steer right, harder
     # the nearer it is

@@ -82,7 +82,7 @@ class WallFollower:
         offset / speed), where the offset [m] is half the difference of the room on the left
         and on the right: each side's nearest hit of its side fan or of the front fan on that
         side (a front hit counting ``_AHEAD_ROOM`` more per metre ahead), at most
-        ``safe_distance``."""
+        ``centre_room``."""
         cfg = self.cfg
         if reading.points is None or reading.origins is None:
             raise ValueError("centre steering needs the radar's detection points")
@@ -92,14 +92,14 @@ class WallFollower:
         walls = [
             pts[k] for k in (C.RADAR_LEFT, C.RADAR_RIGHT) if len(pts[k]) == len(reading.points[k])
         ]
-        # room on each side up to the safe distance: more (an opening, a wide drift) does
+        # room on each side up to centre_room: more (an opening, a wide drift) does
         # not pull the machine over. A thing in the front fan counts on the side it lies,
         # as more room the farther ahead it is (a wall far ahead is a bend, not a threat).
         ahead = np.maximum(front[:, 0] - reading.origins[C.RADAR_FRONT][0], 0.0)
         seen = np.abs(front[:, 1]) + _AHEAD_ROOM * ahead
         on_left = front[:, 1] >= 0.0
-        room_left = min([cfg.safe_distance, *left[:, 1], *seen[on_left]])
-        room_right = min([cfg.safe_distance, *(-right[:, 1]), *seen[~on_left]])
+        room_left = min([cfg.centre_room, *left[:, 1], *seen[on_left]])
+        room_right = min([cfg.centre_room, *(-right[:, 1]), *seen[~on_left]])
         offset = 0.5 * (room_left - room_right)
         target = cfg.centre_align * _walls_heading(*walls) + math.atan(
             cfg.centre_gain * offset / max(cfg.speed, 0.5)
