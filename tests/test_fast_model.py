@@ -66,3 +66,35 @@ def test_tiles_deterministic(envs):
 def test_margin_checked():
     with pytest.raises(ValueError, match="tile_margin"):
         LhdTunnelEnv(scenario="intersection", sim={"tiles": True, "tile_margin": 3.0})
+
+
+def test_default_margin_fits_every_machine_class():
+    """The default tile_margin holds every preset's reach (the 18-t class reaches 7.13 m)."""
+    from lhd_mujoco.machine.presets import PRESETS
+
+    for name, lhd in PRESETS.items():
+        env = LhdTunnelEnv(scenario="intersection", lhd=lhd, sim={"tiles": True})
+        assert env.tiles is not None, name
+        env.close()
+
+
+def test_tile_holds_every_hull_within_reach(envs):
+    """For joint positions anywhere a tile keeps the machine (its cell grown by the
+    hysteresis), every hull whose plan bounding box comes within the largest allowed reach
+    (margin - hysteresis - REACH_PAD) of the joint is in that tile."""
+    from lhd_mujoco.envs.tiles import REACH_PAD
+
+    tiles = envs[True].tiles
+    reach = tiles.margin - tiles.hysteresis - REACH_PAD
+    rng = np.random.default_rng(0)
+    b = tiles.boxes
+    centres = (b[:, :2] + b[:, 2:]) / 2
+    for key in {tiles.key(c) for c in centres[rng.choice(len(centres), 20)]}:
+        kept = set(tiles.walls(key))
+        lo = np.array(key, dtype=float) * tiles.size - tiles.hysteresis
+        for xy in lo + rng.uniform(0, tiles.size + 2 * tiles.hysteresis, (50, 2)):
+            assert tiles.inside(key, xy)
+            dx = np.maximum(0.0, np.maximum(b[:, 0] - xy[0], xy[0] - b[:, 2]))
+            dy = np.maximum(0.0, np.maximum(b[:, 1] - xy[1], xy[1] - b[:, 3]))
+            near = {tiles.names[i] for i in np.flatnonzero(np.hypot(dx, dy) <= reach)}
+            assert near <= kept

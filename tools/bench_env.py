@@ -7,7 +7,9 @@ wrapper, and the share of wall time spent outside ``mj_step`` (target: under 20 
 
 ``--rtf-table``: the wall-follower's real-time factor in the box T-junction, the synthetic
 intersection, the real drift and (``--mine-map``) the mine map, with the full model and with
-tiles (``SimCfg.tiles``), timed in the same run after a warm-up episode (tiles compiled).
+tiles (``SimCfg.tiles``), timed in the same run after a warm-up episode (tiles compiled);
+``--tiles 'tile_size=3 tile_margin=8'`` (repeatable) adds tiled columns with other settings,
+``--drift-dir`` / ``--mine-dir`` rows for other imports (folders under meshes/).
 
 Each decision holds its action for 1 s of simulated time (the paper's step). Policies are
 seeded random choices; episodes are reset when they end (reset time is included).
@@ -23,6 +25,7 @@ import numpy as np
 
 from lhd_mujoco.envs.tcb import TcbEnv
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.machine.presets import machine as preset
 
 
 class PhysicsClock:
@@ -126,46 +129,67 @@ def follower_rtf(env, decisions: int, seed: int = 0) -> tuple[float, float]:
     return (env.data.time - sim0) / wall, spent[0] / wall
 
 
-def rtf_table(decisions: int, mine_map: bool, repeats: int) -> None:
-    rows = [("box T-junction", "procedural_t_junction"), ("synthetic intersection", "intersection")]
-    for name, folder, along, s0 in [DRIFT, *([MINE_MAP] if mine_map else [])]:
-        scen = _imported_scenario(folder, along, s0)
-        if scen is None:
-            print(f"{name}: meshes/{folder[0]} not imported, skipped")
-            continue
-        rows.append((name, scen))
+def rtf_table(
+    decisions: int,
+    mine_map: bool,
+    repeats: int,
+    drift_dirs: list[str] | None = None,
+    mine_dirs: list[str] | None = None,
+    variants: list[dict] | None = None,
+    box: bool = True,
+    machine: str | None = None,
+) -> None:
+    """``variants``: SimCfg overrides, a tiled column each (default: one, the defaults)."""
+    variants = variants or [{}]
+    rows = []
+    if box:
+        rows += [
+            ("box T-junction", "procedural_t_junction"),
+            ("synthetic intersection", "intersection"),
+        ]
+    tunnels = [(DRIFT, drift_dirs)] + ([(MINE_MAP, mine_dirs)] if mine_map else [])
+    for (name, folder, along, s0), dirs in tunnels:
+        for one in dirs or [None]:
+            scen = _imported_scenario((one,) if one else folder, along, s0)
+            if scen is None:
+                print(f"{name}: meshes/{one or folder[0]} not imported, skipped")
+                continue
+            rows.append((f"{name} ({one})" if one else name, scen))
     print(
         f"wall-follower, 1 s decisions, {decisions} decisions, best of {repeats} after a "
-        "warm-up episode; crashes do not end the run"
+        f"warm-up episode (the range of the {repeats} in brackets); crashes do not end the run; "
+        f"machine {machine or 'default'}"
     )
-    print(
-        f"{'tunnel':24s} {'geoms full':>10s} {'RTF full':>9s} {'radar':>6s} {'geoms tile':>10s} "
-        f"{'RTF tiles':>9s} {'radar':>6s}   (radar: its share of a decision's wall time)"
-    )
+    for i, v in enumerate(variants):
+        print(f"  tiles {i}: {v or 'SimCfg defaults'}")
+    head = f"{'tunnel':34s} {'geoms full':>10s} {'RTF full':>9s} {'range':>9s} {'radar':>6s}"
+    for i in range(len(variants)):
+        head += f" | {f'geoms t{i}':>9s} {f'RTF t{i}':>7s} {'range':>9s} {'radar':>6s}"
+    print(head + "   (geoms t: mean over the tiles compiled; radar: share of the wall time)")
+    extra = {"lhd": preset(machine)} if machine else {}
     for name, scen in rows:
-        out = []
-        for tiles in (False, True):
-            if tiles and isinstance(scen, str) and scen.startswith("procedural"):
-                out.append(("-", float("nan"), float("nan")))
-                continue
-            if not tiles and name == "mine map" and not mine_map:
-                continue
+        line = f"{name:34s}"
+        for sim in [None, *variants]:
+            if sim is not None and isinstance(scen, str) and scen.startswith("procedural"):
+                break
             env = LhdTunnelEnv(
                 scenario=scen,
                 follower_action=True,
                 terminate_on_crash=False,
-                sim={"tiles": tiles},
+                sim={**(sim or {}), "tiles": sim is not None},
+                **extra,
             )
             follower_rtf(env, decisions)
-            best = max(follower_rtf(env, decisions) for _ in range(repeats))
-            out.append((env.model.ngeom, *best))
+            runs = [follower_rtf(env, decisions) for _ in range(repeats)]
+            rtf, radar = max(runs)
+            spread = f"{min(r for r, _ in runs):.0f}-{rtf:.0f}"
+            models = env.tiles.compiled() if env.tiles is not None else [env.model]
+            geoms = f"{np.mean([m.ngeom for m in models]):.0f}"
+            sep = " " if sim is None else " | "
+            line += f"{sep}{geoms:>9s} {rtf:{9 if sim is None else 7}.1f} {spread:>9s} "
+            line += f"{100 * radar:5.1f}%"
             env.close()
-        (g0, r0, s0), (g1, r1, s1) = out
-        print(
-            f"{name:24s} {g0!s:>10s} {r0:9.1f} {100 * s0:5.1f}% {g1!s:>10s} {r1:9.1f} "
-            f"{100 * s1:5.1f}%",
-            flush=True,
-        )
+        print(line, flush=True)
 
 
 def main() -> None:
@@ -175,9 +199,44 @@ def main() -> None:
     parser.add_argument("--rtf-table", action="store_true", help="the RTF table (see above)")
     parser.add_argument("--mine-map", action="store_true", help="include the mine map")
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument(
+        "--drift-dir",
+        action="append",
+        metavar="FOLDER",
+        help="--rtf-table: a folder under meshes/ holding an import of the real drift, instead "
+        "of the default one (repeatable: a row each, e.g. imports with other parameters)",
+    )
+    parser.add_argument("--mine-dir", action="append", metavar="FOLDER", help="the same, mine map")
+    parser.add_argument("--no-box", action="store_true", help="--rtf-table: imported tunnels only")
+    parser.add_argument(
+        "--tiles",
+        action="append",
+        default=[],
+        metavar="'KEY=VALUE ...'",
+        help="--rtf-table: a tiled column with these SimCfg overrides (repeatable; default one "
+        "column with the defaults)",
+    )
+    parser.add_argument("--machine", help="--rtf-table: a machine preset (default lhd_14t)")
     args = parser.parse_args()
     if args.rtf_table:
-        rtf_table(args.decisions if args.decisions != 400 else 30, args.mine_map, args.repeats)
+        from lhd_mujoco.config import parse_override
+
+        variants = []
+        for text in args.tiles:
+            v: dict = {}
+            for one in text.split():
+                v.update(parse_override(one))
+            variants.append(v)
+        rtf_table(
+            args.decisions if args.decisions != 400 else 30,
+            args.mine_map,
+            args.repeats,
+            args.drift_dir,
+            args.mine_dir,
+            variants,
+            not args.no_box,
+            args.machine,
+        )
         return
     t0 = time.perf_counter()
     configs = {

@@ -8,9 +8,10 @@ while its articulation joint is within ``SimCfg.tile_hysteresis`` of the cell; w
 the integration state (``mj_getState(mjSTATE_INTEGRATION)``: time, qpos, qvel, act, warm start,
 ctrl, applied forces) moves into the tile of the cell it is in now. The machine's bodies,
 joints and actuators are the same in every tile (the tunnel has no degrees of freedom), and
-every hull any part of the machine can touch is in the tile it is in: the margin must exceed the
-hysteresis plus the machine's reach from its joint (checked), so the physics is the full
-model's (see tests/test_fast_model.py for how close).
+every hull any part of the machine can touch is in the tile it is in: a tile holds the hulls
+within ``tile_margin - tile_hysteresis`` (a disk, not a square) of where the joint can be, and
+the margin must exceed the hysteresis plus the machine's reach from its joint plus REACH_PAD
+(checked), so the physics is the full model's (see tests/test_fast_model.py for how close).
 
 Tiles are compiled when first entered and kept (at most ``SimCfg.tile_cache`` of them, least
 recently used dropped).
@@ -113,11 +114,19 @@ class TileSet:
         return bool(lo[0] <= xy[0] <= hi[0] and lo[1] <= xy[1] <= hi[1])
 
     def walls(self, key: tuple[int, int]) -> list[str]:
-        """The wall geoms within the margin of cell ``key``."""
-        lo = np.array(key, dtype=float) * self.size - self.margin
-        hi = lo + self.size + 2 * self.margin
+        """The wall geoms the machine can reach from cell ``key``: those whose plan bounding
+        boxes come within ``margin - hysteresis`` (Euclidean) of the cell grown by the
+        hysteresis, where the joint can be while the machine is in this tile. Every point of
+        the machine is within its reach of the joint, and the reach plus REACH_PAD is at most
+        that distance (:meth:`check_reach`); a square grown by the margin (the selection of
+        earlier versions) holds 4-7 % more hulls (real drift, mine map) that no part of the
+        machine can reach."""
+        lo = np.array(key, dtype=float) * self.size - self.hysteresis
+        hi = lo + self.size + 2 * self.hysteresis
         b = self.boxes
-        near = (b[:, 0] <= hi[0]) & (b[:, 2] >= lo[0]) & (b[:, 1] <= hi[1]) & (b[:, 3] >= lo[1])
+        dx = np.maximum(0.0, np.maximum(b[:, 0] - hi[0], lo[0] - b[:, 2]))
+        dy = np.maximum(0.0, np.maximum(b[:, 1] - hi[1], lo[1] - b[:, 3]))
+        near = np.hypot(dx, dy) <= self.margin - self.hysteresis
         return [self.names[i] for i in np.flatnonzero(near)]
 
     def check_reach(self, reach: float) -> None:

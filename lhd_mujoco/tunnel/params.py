@@ -313,8 +313,11 @@ class QualityParams:
 class MjcfParams:
     """Writing the MuJoCo tunnel."""
 
-    hfield_cell: float = 0.2
-    """Cell [m] of the floor height field."""
+    hfield_cell: float = 0.4
+    """Cell [m] of the floor height field. The floor model is smoothed over 1 m
+    (``floor.smooth``): the 0.4 m field is within 3.8 cm (real drift) / 6.7 cm (mine map, on
+    steep, curved ramps; 99 % of the footprint within 1.5 cm) of it, and the tyres' contacts
+    with it cost a fifth of the 0.2 m field's (``tools/bench_tile_step.py``)."""
     hfield_base: float = 1.0
     """Thickness [m] of the solid below the floor height field's lowest point."""
     wall_friction: tuple[float, float, float] = (0.7, 0.005, 0.0001)
