@@ -171,42 +171,46 @@ def test_wall_follower_drives_the_real_drift_to_the_junction() -> None:
 
 @real_drift
 def test_centre_steering_drives_the_main_drift_east_of_junction_1() -> None:
-    """The 3-t class with the follower's ``centre`` steering drives the main drift from 9 m
-    past junction 1 through junctions 4 and 5 to 4 m short of its east end (about 40 m)
-    without contact, past the fence and rubble at the mouth of the north-east side drift
-    (junction 5: out to 2.4 m from the north wall at x 50-51), where Algorithm 1, turning
-    only away from a side nearer than its safe distance, touches them. (West of junction 1 the
-    handheld map still holds traces 1.6 m off the north wall, x 20-28, that the radar's
-    rays pass beside: ``docs/real_scans.md``.)"""
+    """The 3-t class with the follower's ``centre`` steering drives the main drift from
+    8.5-11.5 m past junction 1 (7 starts, 0.5 m apart) through junctions 4 and 5 to 4 m
+    short of its east end (about 40 m) without contact, past the fence and rubble at the
+    mouth of the north-east side drift (junction 5: out to 2.4 m from the north wall at
+    x = 50-51). Algorithm 1, turning only away from a side nearer than its safe distance,
+    touches the rubble from some of them. (West of junction 1 the handheld map still holds
+    traces 1.6 m off the north wall, x = 20-28, that the radar's rays pass beside:
+    ``docs/real_scans.md``.)"""
     from lhd_mujoco.config import PointRef, ScenarioCfg
 
-    cfg = ScenarioCfg(
-        tunnel=scenario_config("jinchuan_drift").tunnel,
-        start=PointRef(along=(1, 4), s=9.0),
-        via=(PointRef(node=4), PointRef(node=5)),
-        goal=PointRef(along=(5, 7), s=-4.0),
-        max_steps=40,
-    )
-    crashed = {}
-    for steering in ("centre", "paper"):
-        env = LhdTunnelEnv(
-            scenario=cfg,
-            resolved=resolve_scenario(cfg),
-            lhd=preset("lhd_3t"),
-            follower_action=True,
-            follower={"steering": steering},
+    outcomes: dict[str, list[str]] = {"centre": [], "paper": []}
+    for s0 in np.arange(8.5, 11.51, 0.5):
+        cfg = ScenarioCfg(
+            tunnel=scenario_config("jinchuan_drift").tunnel,
+            start=PointRef(along=(1, 4), s=float(s0)),
+            via=(PointRef(node=4), PointRef(node=5)),
+            goal=PointRef(along=(5, 7), s=-4.0),
+            max_steps=40,
         )
-        env.reset(seed=0)
-        start, terminated, truncated = env.front_axle()[:2].copy(), False, False
-        while not (terminated or truncated):
-            _, _, terminated, truncated, info = env.step(env.follow_action)
-            if info["crashed"]:
-                break
-        crashed[steering] = info["crashed"]
-        if steering == "centre":
-            assert not info["crashed"] and info["is_success"], env.front_axle()
-            assert np.linalg.norm(env.front_axle()[:2] - start) > 35.0
-    assert crashed == {"centre": False, "paper": True}
+        resolved = resolve_scenario(cfg)
+        for steering, seen in outcomes.items():
+            env = LhdTunnelEnv(
+                scenario=cfg,
+                resolved=resolved,
+                lhd=preset("lhd_3t"),
+                follower_action=True,
+                follower={"steering": steering},
+            )
+            env.reset(seed=0)
+            start, terminated, truncated = env.front_axle()[:2].copy(), False, False
+            while not (terminated or truncated):
+                _, _, terminated, truncated, info = env.step(env.follow_action)
+                if info["crashed"]:
+                    break
+            far = np.linalg.norm(env.front_axle()[:2] - start) > 35.0
+            seen.append(
+                "crash" if info["crashed"] else "goal" if info["is_success"] and far else "short"
+            )
+    assert outcomes["centre"] == ["goal"] * 7, outcomes
+    assert "crash" in outcomes["paper"], outcomes
 
 
 def test_scan_tunnel_names_a_missing_scan() -> None:
