@@ -246,3 +246,25 @@ mine_map = pytest.mark.skipif(
 def test_mine_map_scenario_resolves_and_starts_clear() -> None:
     """Through four junctions and up the ramp (the whole-map import: ~90 s and 3 GB)."""
     _resolves_and_starts_clear("jinchuan_mine", junctions=4)
+
+
+@pytest.mark.slow
+@mine_map
+def test_centre_steering_drives_the_mine_maps_haulage_drift() -> None:
+    """The 14-t class with ``centre`` steering from the bundled start: 80 m and more of the
+    west haulage drift without contact, through junctions 1, 4 and 5 to the foot of the
+    ramp (measured: 90 m, to (96, -10), where the bucket touches at the grade change);
+    Algorithm 1 touches within 35 m."""
+    reached = {}
+    for steering in ("centre", "paper"):
+        env = LhdTunnelEnv(
+            scenario="jinchuan_mine", follower_action=True, follower={"steering": steering}
+        )
+        env.reset(seed=0)
+        route, terminated, truncated = env.scenario.route, False, False
+        while not (terminated or truncated):
+            _, _, terminated, truncated, info = env.step(env.follow_action)
+            if info["crashed"]:
+                break
+        reached[steering] = route.project(env.front_axle())
+    assert reached["centre"] > 80.0 and reached["paper"] < 35.0, reached
