@@ -131,12 +131,12 @@ class SimCfg:
     tunnel.xml), off for procedural ones and the flat floor."""
     tile_size: float = 4.0
     """Side of a tile's grid cell [m]."""
-    tile_margin: float = 8.2
+    tile_margin: float = 0.0
     """A tile holds the wall hulls whose plan bounding boxes come within ``tile_margin -
     tile_hysteresis`` of where the joint can be in it (its cell grown by the hysteresis) [m];
-    must exceed ``tile_hysteresis`` plus the machine's reach from its joint plus 0.5 m (the
-    largest class, lhd_18t, reaches 7.13 m; the 14-t 6.75 m, the 3-t 4.02 m: a 3-t run may set
-    5.1, for tiles with ~40 % fewer hulls)."""
+    must exceed ``tile_hysteresis`` plus the machine's reach from its joint plus 0.5 m. 0 (the
+    default): just that, from the machine, rounded up to 0.1 m (lhd_18t reaches 7.13 m: 8.2;
+    the 14-t 6.75 m: 7.8; the 3-t 4.02 m: 5.1, tiles with ~40 % fewer hulls than at 8.2)."""
     tile_hysteresis: float = 0.5
     """The machine moves to another tile when its joint is this far outside its cell [m]."""
     tile_cache: int = 16

@@ -4,9 +4,12 @@ determinism (same seed, same trajectory)."""
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
+from lhd_mujoco import names as C
+from lhd_mujoco.envs.tiles import machine_reach
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 
 #: Largest difference of any qpos entry between the full and the tiled model along the route.
@@ -68,14 +71,25 @@ def test_margin_checked():
         LhdTunnelEnv(scenario="intersection", sim={"tiles": True, "tile_margin": 3.0})
 
 
-def test_default_margin_fits_every_machine_class():
-    """The default tile_margin holds every preset's reach (the 18-t class reaches 7.13 m)."""
+def test_default_margin_follows_every_machine_class():
+    """The default tile_margin (0) is each class's reach from its joint in the scene plus the
+    slack and the hysteresis, rounded up to 0.1 m: the 3-t class's tiles hold fewer hulls
+    than the 18-t class's."""
+    from lhd_mujoco.envs.tiles import REACH_PAD
     from lhd_mujoco.machine.presets import PRESETS
 
+    hulls = {}
     for name, lhd in PRESETS.items():
         env = LhdTunnelEnv(scenario="intersection", lhd=lhd, sim={"tiles": True})
-        assert env.tiles is not None, name
+        tiles = env.tiles
+        assert tiles is not None, name
+        mujoco.mj_kinematics(env.model, env.data)
+        reach = machine_reach(env.model, env.data, env.model.body(C.REAR_FRAME).id)
+        least = reach + REACH_PAD + tiles.hysteresis
+        assert least <= tiles.margin < least + 0.1 + 1e-6, name
+        hulls[name] = len(tiles.walls(tiles.key(env.front_axle()[:2])))
         env.close()
+    assert hulls["lhd_3t"] < hulls["lhd_14t"] <= hulls["lhd_18t"], hulls
 
 
 def test_tile_holds_every_hull_within_reach(envs):

@@ -30,7 +30,7 @@ import numpy as np
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg, ScenarioCfg, SimCfg, from_dict
 from lhd_mujoco.envs.scenario import resolve_scenario
-from lhd_mujoco.envs.tiles import TileSet
+from lhd_mujoco.envs.tiles import TileSet, auto_margin
 from lhd_mujoco.machine.lhd import reset_actuator_state
 from lhd_mujoco.machine.scene import Pose, build_scene
 from lhd_mujoco.tunnel.procedural import t_junction
@@ -89,7 +89,7 @@ def step_costs(tunnels: list[tuple[str, str]], margins: list[float]) -> None:
             )
         )
         pose = sc.start_pose(LhdCfg())
-        for margin in [SimCfg().tile_margin, *margins]:
+        for margin in [auto_margin(LhdCfg(), SimCfg().tile_hysteresis), *margins]:
             ts = TileSet(tun, SimCfg(tile_margin=margin), None)
             w = ts.walls(ts.key((pose.x, pose.y)))
             models[f"{name} tile m{margin:g}"] = build_scene(tun, pose, keep_walls=w)

@@ -30,7 +30,8 @@ import numpy as np
 
 from lhd_mujoco import names as C
 from lhd_mujoco import paths
-from lhd_mujoco.config import SimCfg
+from lhd_mujoco.config import LhdCfg, SimCfg
+from lhd_mujoco.machine.lhd import lhd_spec
 from lhd_mujoco.machine.scene import TunnelSource, tunnel_spec
 
 #: What moves from one tile's MjData into the next.
@@ -79,6 +80,20 @@ def machine_reach(model: mujoco.MjModel, data: mujoco.MjData, root_body: int) ->
     lhd = model.geom_bodyid > 0
     d = np.linalg.norm(data.geom_xpos[lhd, :2] - data.xpos[root_body, :2], axis=1)
     return float((d + model.geom_rbound[lhd]).max())
+
+
+def lhd_reach(lhd: LhdCfg) -> float:
+    """:func:`machine_reach` of the machine ``lhd`` alone (compiled without a tunnel) [m]."""
+    model = lhd_spec(lhd).compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    return machine_reach(model, data, model.body(C.REAR_FRAME).id)
+
+
+def auto_margin(lhd: LhdCfg, hysteresis: float) -> float:
+    """The least ``tile_margin`` [m] for the machine ``lhd`` (:meth:`TileSet.check_reach`),
+    rounded up to 0.1 m: what ``SimCfg.tile_margin = 0`` gives."""
+    return math.ceil((lhd_reach(lhd) + REACH_PAD + hysteresis) * 10.0 + 1e-9) / 10.0
 
 
 class TileSet:

@@ -40,7 +40,7 @@ from lhd_mujoco.control.wall_follow import HANDOVERS, STEERINGS, WallFollower
 from lhd_mujoco.envs.rewards import TERMS, StepFacts, goal_reached, mid_reached, reward_terms
 from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, scenario_config
 from lhd_mujoco.envs.tasks import TASKS, Task
-from lhd_mujoco.envs.tiles import TileSet, machine_reach, move_state
+from lhd_mujoco.envs.tiles import TileSet, auto_margin, machine_reach, move_state
 from lhd_mujoco.machine.drive import Drive
 from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state
 from lhd_mujoco.machine.radar import Radar, RadarReading
@@ -124,9 +124,14 @@ class LhdTunnelEnv(gym.Env):
         self._tile_key: tuple[int, int] | None = None
         self._classifiers: dict[tuple[int, int] | None, ContactClassifier] = {}
         if use_tiles and render_mode != "human":
+            sim = cfg.sim
+            if sim.tile_margin <= 0:  # from the machine's reach
+                sim = dataclasses.replace(
+                    sim, tile_margin=auto_margin(cfg.lhd, sim.tile_hysteresis)
+                )
             self.tiles = TileSet(
                 tunnel,
-                cfg.sim,
+                sim,
                 lambda walls: build_scene(tunnel, pose, cfg.lhd, cfg.radar, cfg.sim, walls),
             )
             self._tile_key = self.tiles.key((pose.x, pose.y))
