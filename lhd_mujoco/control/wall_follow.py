@@ -31,19 +31,21 @@ _AHEAD_ROOM = 0.3
 _MAX_WALL_SCATTER = 0.15
 
 
+def check_config(cfg: WallFollowerCfg, where: str = "follower") -> None:
+    """Raise a ValueError naming ``where`` (the config's path) for an unknown hand-over or
+    steering law."""
+    for key, known in (("handover", HANDOVERS), ("steering", STEERINGS)):
+        value = getattr(cfg, key)
+        if value not in known:
+            raise ValueError(f"{where}.{key}: {value!r} is not one of {', '.join(known)}")
+
+
 class WallFollower:
     """Algorithm 1 as a function of the radar reading and the articulation command."""
 
     def __init__(self, cfg: WallFollowerCfg | None = None) -> None:
         self.cfg = cfg or WallFollowerCfg()
-        if self.cfg.handover not in HANDOVERS:
-            raise ValueError(
-                f"follower.handover: {self.cfg.handover!r} is not one of {', '.join(HANDOVERS)}"
-            )
-        if self.cfg.steering not in STEERINGS:
-            raise ValueError(
-                f"follower.steering: {self.cfg.steering!r} is not one of {', '.join(STEERINGS)}"
-            )
+        check_config(self.cfg)
 
     def in_control(self, reading: RadarReading) -> bool:
         """Algorithm 1, line 2: L_f false, L_l true and L_r true (the ``paper`` hand-over);

@@ -36,7 +36,8 @@ import numpy as np
 
 from lhd_mujoco import names as C
 from lhd_mujoco.config import EnvCfg, from_dict, merge
-from lhd_mujoco.control.wall_follow import HANDOVERS, STEERINGS, WallFollower
+from lhd_mujoco.control.wall_follow import WallFollower
+from lhd_mujoco.control.wall_follow import check_config as check_follower
 from lhd_mujoco.envs.rewards import TERMS, StepFacts, goal_reached, mid_reached, reward_terms
 from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, scenario_config
 from lhd_mujoco.envs.tasks import TASKS, Task
@@ -70,16 +71,7 @@ def make_config(config: EnvCfg | dict[str, Any] | None = None, **overrides: Any)
         config = from_dict(EnvCfg, merge(dataclasses.asdict(config), tree), where="env")
     if config.action_set not in TASKS:
         raise ValueError(f"env.action_set: {config.action_set!r} is not one of {sorted(TASKS)}")
-    if config.follower.steering not in STEERINGS:
-        raise ValueError(
-            f"env.follower.steering: {config.follower.steering!r} is not one of "
-            f"{', '.join(STEERINGS)}"
-        )
-    if config.follower.handover not in HANDOVERS:
-        raise ValueError(
-            f"env.follower.handover: {config.follower.handover!r} is not one of "
-            + ", ".join(HANDOVERS)
-        )
+    check_follower(config.follower, where="env.follower")
     if config.follower.handover == "lookahead" and config.radar.lookahead_range <= 0:
         raise ValueError(
             "env.follower.handover = 'lookahead' needs the forward-looking side rays: "
