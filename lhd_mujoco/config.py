@@ -114,6 +114,12 @@ class RadarCfg:
     gives the agent control when either ray sees no wall within this reach: an opening ahead."""
     lookahead_angle: float = 30.0
     """Angle of the forward-looking side rays from straight ahead [deg]."""
+    front_layers: tuple[float, ...] = ()
+    """Heights [m] above the front radar (along the front frame's up axis) of more front fans,
+    cast with it: each front ray reads the nearest hit of its layers, as the paper's box
+    traces are volumes, not planes. () = one fan (the paper rows). A real scan holds things
+    at bucket height that one fan passes under (cast only by ``Radar.cast``; not with
+    ``SimCfg.radar_sensors``)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -80,6 +80,44 @@ def test_hit_points_lie_on_the_walls_in_the_front_frames_plane() -> None:
     assert origin == pytest.approx(d.camera(C.RADAR_FRONT).xpos[:2], abs=1e-4)
 
 
+def test_front_layers_see_a_thing_at_bucket_height_that_one_fan_passes_under() -> None:
+    """A block 0.4-0.8 m above the front radar, 4 m ahead of it on the centre line (what a
+    handheld scan leaves at bucket height): one fan reads the box depth; with layers up to
+    0.9 m above the radar the front box detects the block's face at its closed-form
+    distance, and the layers change nothing where the walls are vertical."""
+    import dataclasses
+
+    from lhd_mujoco.tunnel.procedural import Box
+
+    plain = straight_drift(length=40.0, width=5.0)
+    m = build_scene(plain, Pose(15.0, 0.0, 0.0))
+    d = fresh(m)
+    radar_xyz = d.camera(C.RADAR_FRONT).xpos.copy()
+    face = radar_xyz[0] + 4.0
+    block = Box((face + 0.2, 0.0, radar_xyz[2] + 0.6), (0.2, 0.25, 0.2))
+    tunnel = dataclasses.replace(plain, walls=(*plain.walls, block))
+    layered = RadarCfg(front_layers=(0.2, 0.45, 0.9))
+    m = build_scene(tunnel, Pose(15.0, 0.0, 0.0))
+    d = fresh(m)
+    one = Radar(m, RadarCfg()).cast(m, d)
+    many = Radar(m, layered).cast(m, d)
+    assert not one.front_detected and one.d_front == pytest.approx(RadarCfg().front_range)
+    assert many.front_detected and many.d_front == pytest.approx(4.0, abs=1e-4)
+    # the side fans (and their distances to the vertical walls) are the same
+    assert many.d_left == pytest.approx(one.d_left, abs=1e-9)
+    m = build_scene(plain, Pose(15.0, 0.4, 0.1))
+    d = fresh(m)
+    a, b = Radar(m, RadarCfg()).cast(m, d), Radar(m, layered).cast(m, d)
+    np.testing.assert_allclose(a.all_rays(), b.all_rays(), atol=1e-9, equal_nan=True)
+
+
+def test_front_layers_are_refused_by_the_sensor_path() -> None:
+    m = build_scene(None, Pose(0.0, 0.0, 0.0), sim=WITH_SENSORS)
+    d = fresh(m)
+    with pytest.raises(RuntimeError, match="front_layers"):
+        Radar(m, RadarCfg(front_layers=(0.3,))).read_sensors(d)
+
+
 def test_side_box_sees_an_opening_as_nothing() -> None:
     tunnel = t_junction(stem=40.0, arm=25.0, width=5.0)
     jx, jy = tunnel.junction

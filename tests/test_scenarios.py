@@ -176,9 +176,9 @@ def test_centre_steering_drives_the_main_drift_east_of_junction_1() -> None:
     short of its east end (about 40 m) without contact, past the fence and rubble at the
     mouth of the north-east side drift (junction 5: out to 2.4 m from the north wall at
     x = 50-51). Algorithm 1, turning only away from a side nearer than its safe distance,
-    touches the rubble from some of them. (West of junction 1 the handheld map still holds
-    traces 1.6 m off the north wall, x = 20-28, that the radar's rays pass beside:
-    ``docs/real_scans.md``.)"""
+    touches the rubble from some of them. (West of junction 1 the handheld map holds traces
+    at bucket height 1.6 m off the north wall, x = 20-28, that this radar's one front fan
+    passes under: the whole main drift takes the layered front radar, below.)"""
     from lhd_mujoco.config import PointRef, ScenarioCfg
 
     outcomes: dict[str, list[str]] = {"centre": [], "paper": []}
@@ -211,6 +211,63 @@ def test_centre_steering_drives_the_main_drift_east_of_junction_1() -> None:
             )
     assert outcomes["centre"] == ["goal"] * 7, outcomes
     assert "crash" in outcomes["paper"], outcomes
+
+
+#: The layered front radar the ``centre`` follower drives the whole main drift with.
+VOLUME_FRONT = {"front_rays": 33, "front_layers": (0.2, 0.45, 0.9)}
+
+
+def _follow(scenario: object, resolved: object, steering: str, radar: dict) -> str:
+    """Drive the wall-follower (3-t class) until the episode ends or it touches."""
+    env = LhdTunnelEnv(
+        scenario=scenario,
+        resolved=resolved,
+        lhd=preset("lhd_3t"),
+        follower_action=True,
+        follower={"steering": steering},
+        radar=radar,
+    )
+    env.reset(seed=0)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(env.follow_action)
+        if info["crashed"]:
+            return "crash"
+    return "goal" if info["is_success"] else "short"
+
+
+@real_drift
+def test_layered_front_radar_drives_the_whole_main_drift() -> None:
+    """``jinchuan_main_drift``: from the first clear start east of the parked machine to 4 m
+    short of the east end (68 m, junctions 1, 4 and 5) without contact. The handheld map's
+    traces 1.6 m off the north wall at x = 20-28 hang at bucket height, above the front
+    radar's one fan: with it the same follower's bucket touches them; with the front fan
+    cast at three more heights (the paper's front box trace is a volume) it steers past."""
+    cfg = scenario_config("jinchuan_main_drift")
+    resolved = resolve_scenario(cfg)
+    assert _follow(cfg, resolved, "centre", VOLUME_FRONT) == "goal"
+    assert _follow(cfg, resolved, "centre", {}) == "crash"
+
+
+@pytest.mark.slow
+@real_drift
+def test_layered_front_radar_drives_the_main_drift_from_14_starts() -> None:
+    """The same from 14 starts 0.25 m apart (14-17.25 m from node 0). Measured: 13 reach the
+    goal; from 15.25 m the rear hood, swinging out as the front frame turns back from the
+    traces at x = 20.9, touches them (the radar is on the front frame). Algorithm 1's
+    steering with the same radar touches from every start tried."""
+    from lhd_mujoco.config import PointRef
+
+    base = scenario_config("jinchuan_main_drift")
+    outcomes = {"centre": [], "paper": []}
+    for s0 in np.arange(14.0, 17.26, 0.25):
+        cfg = dataclasses.replace(base, start=PointRef(along=(0, 1), s=float(s0)))
+        resolved = resolve_scenario(cfg)
+        outcomes["centre"].append(_follow(cfg, resolved, "centre", VOLUME_FRONT))
+        if s0 % 1.0 == 0.0:
+            outcomes["paper"].append(_follow(cfg, resolved, "paper", VOLUME_FRONT))
+    assert outcomes["centre"].count("goal") >= 13, outcomes
+    assert outcomes["paper"] == ["crash"] * 4, outcomes
 
 
 def test_scan_tunnel_names_a_missing_scan() -> None:

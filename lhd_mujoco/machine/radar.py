@@ -9,7 +9,10 @@ detection when it hits something inside the radar's detection box:
 * with ``lookahead_range > 0``, one more ray from each side radar's origin, ``lookahead_angle``
   from straight ahead, up to ``lookahead_range``: it sees an opening in a wall a few metres
   before the side fans do (the ``lookahead`` TCB hand-over). It is cast only by
-  :meth:`Radar.cast` and is no part of any fan or observation.
+  :meth:`Radar.cast` and is no part of any fan or observation;
+* with ``front_layers``, more front fans at those heights above the front radar: each front
+  ray reads the nearest hit of its layers (the front box trace as a volume, as in the paper;
+  :meth:`Radar.cast` only).
 
 Readings can come from two equivalent paths: the compiled rangefinder sensors (evaluated by
 MuJoCo every physics step) or :meth:`Radar.cast`, which casts the same rays with
@@ -206,21 +209,26 @@ class Radar:
         for name, fan in self.fans.items():
             origin, dirs = self.ray_frames(data, name)
             dist, geomid = self._dist[name], self._geomid[name]
-            mujoco.mj_multiRay(
-                model,
-                data,
-                origin,
-                dirs.reshape(-1),
-                self._geomgroup,
-                1,
-                -1,
-                geomid,
-                dist,
-                None,
-                len(fan.tangents),
-                fan.cutoff,
-            )
-            raw[name] = dist.copy()
+            up = data.cam_xmat[self.cam_ids[name]].reshape(3, 3)[:, 1]  # the fan's up axis
+            layers = self.cfg.front_layers if name == C.RADAR_FRONT else ()
+            near = np.full(len(fan.tangents), np.inf)
+            for height in (0.0, *layers):
+                mujoco.mj_multiRay(
+                    model,
+                    data,
+                    origin + height * up,
+                    dirs.reshape(-1),
+                    self._geomgroup,
+                    1,
+                    -1,
+                    geomid,
+                    dist,
+                    None,
+                    len(fan.tangents),
+                    fan.cutoff,
+                )
+                near = np.where(dist >= 0.0, np.minimum(near, dist), near)  # -1: no hit
+            raw[name] = np.where(np.isfinite(near), near, -1.0)
         reading = self._reading(raw)
         if self.cfg.lookahead_range > 0:
             reading.lookahead = self._cast_lookahead(model, data)
@@ -248,6 +256,10 @@ class Radar:
         if not self.has_sensors:
             raise RuntimeError(
                 "this scene was compiled without radar sensors (SimCfg.radar_sensors)"
+            )
+        if self.cfg.front_layers:
+            raise RuntimeError(
+                "the rangefinder sensors cast one front fan: RadarCfg.front_layers needs Radar.cast"
             )
         raw = {
             name: np.array(data.sensordata[adr : adr + len(self.fans[name].tangents)])
