@@ -1,4 +1,4 @@
-"""``lhd scenario new|check`` on the bundled intersection's route graph (a synthetic scan
+"""``lhd scenario new|routes|check`` on the bundled intersection's route graph (a synthetic scan
 through the import pipeline): routes by node id, a start where the machine stands clear, the
 TOML written atomically and resolvable; bad input is one line and exit 2."""
 
@@ -12,6 +12,7 @@ from lhd_mujoco.cli.main import main
 from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 from lhd_mujoco.machine.envelope import import_params
+from lhd_mujoco.machine.presets import PRESETS
 from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
 from lhd_mujoco.tunnel.topology import RouteGraph
 
@@ -105,3 +106,45 @@ def test_new_checks_the_named_machine_class(network, tmp_path, capsys) -> None:
     capsys.readouterr()
     assert main(["scenario", "check", str(out), "--machine", "lhd_nope"]) == 2
     assert "unknown machine (known: ['lhd_10t'" in capsys.readouterr().err
+
+
+def test_routes_writes_every_route_between_drift_ends(tmp_path, capsys) -> None:
+    """The intersection's four drift ends: 12 ordered routes, each through its one junction,
+    each starting where the 3-t class stands clear; the files appear together."""
+    out = tmp_path / "routes"
+    rc = main(
+        ["scenario", "routes", "synthetic:intersection", "--machine", "lhd_3t", "-o", str(out)]
+    )
+    assert rc == 0, capsys.readouterr().err
+    files = sorted(out.glob("*.toml"))
+    assert len(files) == 12
+    folder = Path(ensure_synthetic_tunnel("intersection", import_params()).out_dir)
+    g = RouteGraph.load(folder / "route.json")
+    pairs = set()
+    for f in files:
+        cfg = scenario_config(str(f))
+        assert cfg.tunnel == "synthetic:intersection"
+        scenario = resolve_scenario(cfg)
+        assert len(scenario.junctions_along_route()) == 1
+        a, b = cfg.start.along[0], cfg.goal.along[1]
+        assert {g.nodes[a].kind, g.nodes[b].kind} == {"end"}
+        pairs.add((a, b))
+        env = LhdTunnelEnv(scenario=cfg, resolved=scenario, lhd=PRESETS["lhd_3t"], action_set="tcb")
+        assert not env.reset(seed=0)[1]["crashed"]
+    assert len(pairs) == 12
+    assert not list(tmp_path.glob(".routes.*"))  # the temporary folder is gone
+
+
+@pytest.mark.parametrize(
+    ("args", "problem"),
+    [
+        (["--min-junctions", "2", "--max-junctions", "1"], "need 0 <= min <= max"),
+        (["--min-junctions", "5", "--max-junctions", "6"], "no route between drift ends"),
+    ],
+)
+def test_routes_bad_input_is_one_line_exit_2(tmp_path, capsys, args, problem) -> None:
+    out = tmp_path / "routes"
+    rc = main(["scenario", "routes", "synthetic:intersection", *args, "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and problem in err and err.count("\n") == 1, err
+    assert not out.exists() and not list(tmp_path.iterdir())

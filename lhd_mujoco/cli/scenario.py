@@ -1,10 +1,14 @@
-"""``lhd scenario new|check``: scenarios on an imported (or real-scan) tunnel's route graph.
+"""``lhd scenario new|routes|check``: scenarios on an imported (or real-scan) tunnel's route
+graph.
 
 ``new`` routes from node N to node M (through the ``--via`` nodes, in order; node ids are drawn
 in ``lhd tunnel render``), checks that the route exists and that the machine at its start does
 not touch the tunnel (the machine placed there, ``mj_forward``, the environment's start
 clearance), moving the start along the route to the first clear placement when the requested
-one touches (and saying so), and writes the scenario TOML atomically. ``check`` resolves a
+one touches (and saying so), and writes the scenario TOML atomically. ``routes`` writes one
+such scenario for every route from a drift end to another through 1..N junctions (a route set
+for training on many routes; the folder's files appear together or not at all). ``check``
+resolves a
 scenario file and lists where along its route the machine stands clear.
 
 Exit codes: 0 done (``check``: the start is clear), 1 (``check``) the start touches, 2 bad
@@ -95,6 +99,16 @@ def _tunnel_spec(meshdir: str) -> tuple[str, Path]:
 
     if meshdir.startswith("scan:"):
         return meshdir, ensure_scan_tunnel(meshdir.partition(":")[2], progress=True)
+    if meshdir.startswith("synthetic:"):
+        from lhd_mujoco.machine.envelope import import_params
+        from lhd_mujoco.tunnel.errors import TunnelImportError
+        from lhd_mujoco.tunnel.pipeline import ensure_synthetic_tunnel
+
+        try:
+            result = ensure_synthetic_tunnel(meshdir.partition(":")[2], import_params())
+        except TunnelImportError as e:
+            raise ValueError(f"{meshdir}: {e}") from None
+        return meshdir, Path(result.out_dir)
     folder = Path(meshdir).resolve()
     if not (folder / "route.json").is_file() or not (folder / "tunnel.xml").is_file():
         raise ValueError(f"{meshdir}: not an imported tunnel folder (no tunnel.xml / route.json)")
@@ -133,93 +147,218 @@ def scenario_toml(cfg: ScenarioCfg, comment: str = "") -> str:
     return "\n".join(lines)
 
 
-def _new(args: argparse.Namespace) -> int:
+@dataclasses.dataclass
+class Made:
+    """A scenario made on a route graph by :func:`make_scenario`."""
+
+    cfg: ScenarioCfg
+    scenario: object  # the resolved Scenario
+    route_nodes: list[int]
+    route_length: float  # [m]
+    start_s: float  # where the start ended up [m from the first node]
+    moved_from: object | None  # the requested start's clearance when the start moved
+
+
+def check_nodes(graph, nodes: list[int], meshdir: str) -> None:
+    """ValueError naming the node when a node is missing or two in a row are not connected."""
+    for n in nodes:
+        if n not in graph.nodes:
+            raise ValueError(
+                f"{meshdir}: node {n}: no such node (the route graph has nodes "
+                f"0-{max(graph.nodes)}; `lhd tunnel render {meshdir}` draws them)"
+            )
+    for a, b in itertools.pairwise(nodes):
+        if a == b:
+            raise ValueError(f"{meshdir}: node {a}: the route visits it twice in a row")
+        try:
+            graph.path(a, b)
+        except (ValueError, KeyError):
+            raise ValueError(f"{meshdir}: nodes {a} and {b}: no route between them") from None
+
+
+def make_scenario(
+    spec: str,
+    name: str,
+    graph,
+    nodes: list[int],
+    lhd: LhdCfg,
+    start_s: float = 0.0,
+    step: float = 0.5,
+    goal_back: float = 4.0,
+    max_steps: int = 0,
+    description: str = "",
+    placer: Placer | None = None,
+) -> tuple[Made, Placer]:
+    """The scenario from ``nodes[0]`` through ``nodes[1:-1]`` to ``nodes[-1]`` of ``graph``
+    (the tunnel ``spec``, folder ``name``): the goal ``goal_back`` m before the last node, the
+    start at ``start_s`` m from the first or, where the machine touches the tunnel there, at
+    the first clear placement after it (``step`` apart) on the first leg. ``placer`` (one per
+    tunnel) is reused when given. ValueError when no placement on the first leg is clear."""
     from lhd_mujoco.envs.scenario import resolve_scenario
+
+    route = graph.route_through(nodes)
+    first_leg = graph.path(nodes[0], nodes[1])
+    last_leg = graph.path(nodes[-2], nodes[-1])
+    goal_s = -min(goal_back, 0.5 * last_leg.length)
+    if start_s > first_leg.length:
+        raise ValueError(
+            f"{spec}: node {nodes[0]}: the start {start_s:g} m from it is beyond the first leg "
+            f"({first_leg.length:.1f} m to node {nodes[1]})"
+        )
+
+    def cfg_at(s: float) -> ScenarioCfg:
+        return ScenarioCfg(
+            tunnel=spec,
+            start=PointRef(along=(nodes[0], nodes[1]), s=round(s, 2)),
+            via=tuple(PointRef(node=n) for n in nodes[1:-1]),
+            goal=PointRef(along=(nodes[-2], nodes[-1]), s=goal_s),
+            max_steps=max_steps or max(40, int(route.length / 1.2)),
+            description=description
+            or f"{name}: node {nodes[0]} -> " + " -> ".join(map(str, nodes[1:])),
+        )
+
+    s = start_s
+    scenario = resolve_scenario(cfg_at(s))
+    placer = placer or Placer(scenario, lhd)
+    clear = first = placer.clearance(scenario.start[:2], scenario.start_yaw, scenario.start[2])
+    while clear.touching and s + step <= first_leg.length:
+        s += step
+        scenario = resolve_scenario(cfg_at(s))
+        clear = placer.clearance(scenario.start[:2], scenario.start_yaw, scenario.start[2])
+    if clear.touching:
+        raise ValueError(
+            f"{spec}: node {nodes[0]}: the machine touches the tunnel everywhere on the first "
+            f"{first_leg.length:.1f} m of the route ({first.describe()} at s = {start_s:g} m)"
+        )
+    made = Made(
+        cfg_at(s), scenario, list(route.nodes), route.length, s, first if s != start_s else None
+    )
+    return made, placer
+
+
+def _new(args: argparse.Namespace) -> int:
     from lhd_mujoco.tunnel.topology import RouteGraph
     from lhd_mujoco.util.atomic import atomic_write_text
 
+    nodes = [args.from_node, *args.via, args.to_node]
     try:
         lhd = machine_config(args.machine)
         spec, folder = _tunnel_spec(args.meshdir)
         graph = RouteGraph.load(folder / "route.json")
-        nodes = [args.from_node, *args.via, args.to_node]
-        for n in nodes:
-            if n not in graph.nodes:
-                raise ValueError(
-                    f"{args.meshdir}: node {n}: no such node (the route graph has nodes "
-                    f"0-{max(graph.nodes)}; `lhd tunnel render {folder}` draws them)"
-                )
-        for a, b in itertools.pairwise(nodes):
-            if a == b:
-                raise ValueError(f"{args.meshdir}: node {a}: the route visits it twice in a row")
-            try:
-                graph.path(a, b)
-            except (ValueError, KeyError):
-                raise ValueError(
-                    f"{args.meshdir}: nodes {a} and {b}: no route between them"
-                ) from None
-        route = graph.route_through(nodes)
-        first_leg = graph.path(nodes[0], nodes[1])
-        last_leg = graph.path(nodes[-2], nodes[-1])
-        goal_s = -min(args.goal_back, 0.5 * last_leg.length)
-        if args.start_s > first_leg.length:
-            raise ValueError(
-                f"{args.meshdir}: node {nodes[0]}: --start-s {args.start_s:g} m is beyond the "
-                f"first leg ({first_leg.length:.1f} m to node {nodes[1]})"
-            )
-
-        def cfg_at(s: float) -> ScenarioCfg:
-            return ScenarioCfg(
-                tunnel=spec,
-                start=PointRef(along=(nodes[0], nodes[1]), s=round(s, 2)),
-                via=tuple(PointRef(node=n) for n in args.via),
-                goal=PointRef(along=(nodes[-2], nodes[-1]), s=goal_s),
-                max_steps=args.max_steps or max(40, int(route.length / 1.2)),
-                description=args.description
-                or f"{folder.name}: node {nodes[0]} -> {' -> '.join(map(str, nodes[1:]))}",
-            )
-
-        cfg = cfg_at(args.start_s)
-        scenario = resolve_scenario(cfg)
-        placer = Placer(scenario, lhd)
-        s, clear = (
+        check_nodes(graph, nodes, args.meshdir)
+        made, _ = make_scenario(
+            spec,
+            folder.name,
+            graph,
+            nodes,
+            lhd,
             args.start_s,
-            placer.clearance(scenario.start[:2], scenario.start_yaw, scenario.start[2]),
+            args.step,
+            args.goal_back,
+            args.max_steps,
+            args.description,
         )
-        first = clear
-        while clear.touching and s + args.step <= first_leg.length:
-            s += args.step
-            scenario = resolve_scenario(cfg_at(s))
-            clear = placer.clearance(scenario.start[:2], scenario.start_yaw, scenario.start[2])
-        if clear.touching:
-            raise ValueError(
-                f"{args.meshdir}: node {nodes[0]}: the machine touches the tunnel everywhere on "
-                f"the first {first_leg.length:.1f} m of the route ({first.describe()} at "
-                f"s = {args.start_s:g} m)"
-            )
-        cfg = cfg_at(s)
     except ValueError as e:
         return _fail("new", str(e))
-    if s != args.start_s:
+    if made.moved_from is not None:
         print(
             f"lhd scenario new: the machine at s = {args.start_s:g} m from node {nodes[0]} "
-            f"touches the tunnel ({first.describe()}); the start moved along the route to "
-            f"s = {s:g} m, the first clear placement"
+            f"touches the tunnel ({made.moved_from.describe()}); the start moved along the "
+            f"route to s = {made.start_s:g} m, the first clear placement"
         )
     comment = (
         f"Made by `lhd scenario new {args.meshdir} --from {nodes[0]} --to {nodes[-1]}"
         + "".join(f" --via {n}" for n in args.via)
-        + f"`: route {route.length:.1f} m through nodes {list(route.nodes)}; the machine "
-        f"({args.machine}) starts clear {s:g} m from node {nodes[0]}."
+        + f"`: route {made.route_length:.1f} m through nodes {made.route_nodes}; the machine "
+        f"({args.machine}) starts clear {made.start_s:g} m from node {nodes[0]}."
     )
-    out = atomic_write_text(args.output, scenario_toml(cfg, comment))
-    st = scenario.start
+    out = atomic_write_text(args.output, scenario_toml(made.cfg, comment))
+    sc = made.scenario
+    st = sc.start
     print(
-        f"lhd scenario new: {out}: {route.length:.1f} m, nodes {list(route.nodes)}, start "
-        f"({st[0]:.1f}, {st[1]:.1f}) heading {math.degrees(scenario.start_yaw):.0f} deg, goal "
-        f"({scenario.goal[0]:.1f}, {scenario.goal[1]:.1f}), "
-        f"{len(scenario.junctions_along_route())} junction(s) on the route"
+        f"lhd scenario new: {out}: {made.route_length:.1f} m, nodes {made.route_nodes}, start "
+        f"({st[0]:.1f}, {st[1]:.1f}) heading {math.degrees(sc.start_yaw):.0f} deg, goal "
+        f"({sc.goal[0]:.1f}, {sc.goal[1]:.1f}), "
+        f"{len(sc.junctions_along_route())} junction(s) on the route"
     )
+    return 0
+
+
+def _routes(args: argparse.Namespace) -> int:
+    """Every route from a drift end to another through 1..N junctions, one TOML each."""
+    import shutil
+    import tempfile
+
+    from lhd_mujoco.tunnel.topology import RouteGraph
+
+    if args.min_junctions < 0 or args.max_junctions < args.min_junctions:
+        return _fail(
+            "routes",
+            f"--min-junctions {args.min_junctions} / --max-junctions "
+            f"{args.max_junctions}: need 0 <= min <= max",
+        )
+    try:
+        lhd = machine_config(args.machine)
+        spec, folder = _tunnel_spec(args.meshdir)
+        graph = RouteGraph.load(folder / "route.json")
+    except ValueError as e:
+        return _fail("routes", str(e))
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        return _fail("routes", f"{out}: exists and is not a folder")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    placer, written, skipped = None, [], []
+    try:
+        for a, b in itertools.permutations(sorted(graph.ends()), 2):
+            path = graph.path(a, b)
+            junctions = [n for n in path.nodes if graph.nodes[n].kind == "junction"]
+            if not args.min_junctions <= len(junctions) <= args.max_junctions:
+                continue
+            try:
+                made, placer = make_scenario(
+                    spec,
+                    folder.name,
+                    graph,
+                    [a, b],
+                    lhd,
+                    args.start_s,
+                    args.step,
+                    placer=placer,
+                )
+            except ValueError as e:
+                skipped.append(f"{a} -> {b}: {e}")
+                continue
+            name = f"{folder.name}_{a}_{b}.toml"
+            comment = (
+                f"Made by `lhd scenario routes {args.meshdir} --machine {args.machine}`: route "
+                f"{made.route_length:.1f} m through nodes {made.route_nodes} "
+                f"({len(junctions)} junction(s)); the machine starts clear {made.start_s:g} m "
+                f"from node {a}."
+            )
+            (tmp / name).write_text(scenario_toml(made.cfg, comment))
+            written.append((name, made))
+        if not written:
+            raise ValueError(
+                f"{args.meshdir}: no route between drift ends passes {args.min_junctions}-"
+                f"{args.max_junctions} junctions with a clear start"
+                + (f" ({'; '.join(skipped)})" if skipped else "")
+            )
+        out.mkdir(exist_ok=True)
+        for name, _ in written:
+            (tmp / name).replace(out / name)
+    except ValueError as e:
+        return _fail("routes", str(e))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    for name, made in written:
+        print(
+            f"lhd scenario routes: {out / name}: {made.route_length:.1f} m, nodes "
+            f"{made.route_nodes}, start {made.start_s:g} m from node {made.route_nodes[0]}"
+        )
+    for line in skipped:
+        print(f"lhd scenario routes: skipped {line}")
+    print(f"lhd scenario routes: {len(written)} scenario(s) in {out}, {len(skipped)} skipped")
     return 0
 
 
@@ -278,7 +417,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "new",
         help="a scenario from node N to node M (via K ...) with a start where the machine is clear",
     )
-    new.add_argument("meshdir", help="an imported tunnel folder (meshes/<id>) or scan:<file>")
+    new.add_argument(
+        "meshdir", help="an imported tunnel folder (meshes/<id>), scan:<file> or synthetic:<name>"
+    )
     new.add_argument("--from", dest="from_node", type=int, required=True, help="start node id")
     new.add_argument("--to", dest="to_node", type=int, required=True, help="goal node id")
     new.add_argument(
@@ -296,6 +437,20 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     new.add_argument("--description", default="")
     new.add_argument("-o", "--output", required=True, help="the scenario TOML to write")
     new.set_defaults(func=_new)
+    rts = sub.add_parser(
+        "routes",
+        help="every route between two drift ends through 1..N junctions, one scenario each",
+    )
+    rts.add_argument(
+        "meshdir", help="an imported tunnel folder (meshes/<id>), scan:<file> or synthetic:<name>"
+    )
+    rts.add_argument("--machine", default="lhd", help="machine class (as for `new`)")
+    rts.add_argument("--min-junctions", type=int, default=1)
+    rts.add_argument("--max-junctions", type=int, default=2)
+    rts.add_argument("--start-s", type=float, default=4.0, help="first start tried [m]")
+    rts.add_argument("--step", type=float, default=0.5, help="start search step [m]")
+    rts.add_argument("-o", "--output", required=True, help="the folder to write the TOMLs to")
+    rts.set_defaults(func=_routes)
     chk = sub.add_parser("check", help="whether a scenario's start is clear; clear placements")
     chk.add_argument("file", help="a scenario TOML or a bundled name")
     chk.add_argument("--machine", default="lhd")
