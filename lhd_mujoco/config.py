@@ -370,6 +370,10 @@ class EnvCfg:
     """The gymnasium environment ``lhd_mujoco/LhdTunnel-v0``."""
 
     scenario: ScenarioCfg = ScenarioCfg()
+    routes: tuple[ScenarioCfg, ...] = ()
+    """Scenarios to train and evaluate on in turn (``lhd_mujoco.envs.routes``): each episode
+    draws one; () = ``scenario`` only. In a TOML: bundled names, scenario files or folders of
+    them (``lhd scenario routes`` writes such folders)."""
     reward: RewardCfg = RewardCfg()
     action_set: str = "tcb"
     """dqn (forward, backward, left, right; states v, gamma, s3, s4), tcb (decrease, increase;

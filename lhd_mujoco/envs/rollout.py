@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from lhd_mujoco.envs.history import StepRecord, history_of
-from lhd_mujoco.envs.make import inner
+from lhd_mujoco.envs.make import for_episode, inner
 from lhd_mujoco.envs.tunnel_env import AGENT, FOLLOWER, LhdTunnelEnv
 
 Policy = Callable[[np.ndarray], tuple[Any, "np.ndarray | None"]]
@@ -79,7 +79,7 @@ def rollout(
     on_step: OnStep | None = None,
 ) -> Episode:
     """Run one episode of ``policy`` from ``env.reset(seed=seed)``."""
-    lhd = inner(env)
+    lhd = for_episode(env, seed)
     history = history_of(env)
     pending: dict[str, Any] = {"q": None}
 

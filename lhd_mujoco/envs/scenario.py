@@ -42,6 +42,24 @@ def scenario_config(name_or_path: str) -> ScenarioCfg:
     return from_dict(ScenarioCfg, load_toml(path), where=str(path))
 
 
+def route_configs(refs: list[str] | tuple[str, ...]) -> list[ScenarioCfg]:
+    """Scenarios from bundled names, scenario TOMLs and folders of them (their ``*.toml``,
+    in name order), in the order given."""
+    out = []
+    for ref in refs:
+        path = Path(ref)
+        if not path.is_absolute() and not path.exists():
+            path = paths.REPO_DIR / ref
+        if path.is_dir():
+            files = sorted(path.glob("*.toml"))
+            if not files:
+                raise ValueError(f"{ref}: a folder without scenario files (*.toml)")
+            out += [scenario_config(str(f)) for f in files]
+        else:
+            out.append(scenario_config(str(path) if path.is_file() else ref))
+    return out
+
+
 #: Floor grade between the axles above which a start is pitched with the floor [m/m].
 PITCHED_START_GRADE = 0.02
 

@@ -39,7 +39,7 @@ from lhd_mujoco.config import EnvCfg, from_dict, merge
 from lhd_mujoco.control.wall_follow import WallFollower
 from lhd_mujoco.control.wall_follow import check_config as check_follower
 from lhd_mujoco.envs.rewards import TERMS, StepFacts, goal_reached, mid_reached, reward_terms
-from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, scenario_config
+from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, route_configs, scenario_config
 from lhd_mujoco.envs.tasks import TASKS, Task
 from lhd_mujoco.envs.tiles import TileSet, auto_margin, machine_reach, move_state
 from lhd_mujoco.machine.drive import Drive
@@ -63,6 +63,12 @@ def make_config(config: EnvCfg | dict[str, Any] | None = None, **overrides: Any)
         config = from_dict(EnvCfg, config, where="env")
     if isinstance(overrides.get("scenario"), str):
         overrides["scenario"] = scenario_config(overrides["scenario"])
+    if "routes" in overrides:  # names, files and folders of scenarios, or ScenarioCfgs
+        overrides["routes"] = [
+            dataclasses.asdict(c) if dataclasses.is_dataclass(c) else c
+            for r in overrides["routes"]
+            for c in (route_configs([r]) if isinstance(r, str) else [r])
+        ]
     if overrides:
         tree = {
             k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
@@ -158,6 +164,30 @@ class LhdTunnelEnv(gym.Env):
         self.start_xy = np.zeros(2)
         self.steps = 0
         self._mid_paid = False
+
+    def use_scenario(self, scenario: Scenario) -> None:
+        """Drive another route of the same tunnel from the next reset on (its start, goal,
+        route and step limit; the compiled scene stays). ValueError when ``scenario`` is in
+        another tunnel or changes the observations (a mid point where there was none)."""
+        if scenario.cfg.tunnel != self.scenario.cfg.tunnel:
+            raise ValueError(
+                f"scenario {scenario.cfg.description!r}: its tunnel {scenario.cfg.tunnel} is not "
+                f"this environment's ({self.scenario.cfg.tunnel})"
+            )
+        names = self.task.observation_names()
+        before = self.scenario
+        self.scenario = scenario
+        if self.task.observation_names() != names:
+            self.scenario = before
+            raise ValueError(
+                f"scenario {scenario.cfg.description!r}: its observations "
+                f"{self.task.observation_names()} are not this environment's {names}"
+            )
+        self.cfg = dataclasses.replace(self.cfg, scenario=scenario.cfg)
+        pose, lhd = scenario.start_pose(self.cfg.lhd), self.cfg.lhd
+        self._root_qpos0 = np.concatenate(
+            [[pose.x, pose.y, pose.z + lhd.wheel_radius], _yaw_pitch_quat(scenario.start_yaw, 0.0)]
+        )
 
     # --- spaces ---------------------------------------------------------------------------
     @property

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from lhd_mujoco.config import to_dict
-from lhd_mujoco.envs.make import action_names, inner, make_env
+from lhd_mujoco.envs.make import action_names, for_episode, inner, make_env
 from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.envs.scenario import scenario_config
 from lhd_mujoco.learning.train import load_policy
@@ -163,6 +163,7 @@ def evaluate(
     with recording(target, f"{cfg.name}-eval") as rec:
         for i in tqdm(range(episodes), disable=not progress, desc="eval", unit="ep"):
             seed = EVAL_SEED + i
+            lhd = for_episode(env, seed)
             on_step = None
             if rec is not None:
                 rec.log_world(lhd)

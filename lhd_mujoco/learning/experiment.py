@@ -10,14 +10,15 @@ from typing import Any
 from lhd_mujoco import paths
 from lhd_mujoco.config import ExperimentCfg, apply_overrides, from_dict, load_toml
 from lhd_mujoco.envs.rewards import reward_config
-from lhd_mujoco.envs.scenario import scenario_config
+from lhd_mujoco.envs.scenario import route_configs, scenario_config
 from lhd_mujoco.machine.presets import machine
 
 ALGORITHMS = ("dqn", "tcb_dqn")
 
 
 def _expand_names(tree: dict[str, Any]) -> dict[str, Any]:
-    """Named references: ``env.scenario = "intersection"``, ``env.reward = "eq9"`` and
+    """Named references: ``env.scenario = "intersection"``, ``env.routes = ["configs/routes/x",
+    "network"]`` (folders of scenario files, files, names), ``env.reward = "eq9"`` and
     ``env.lhd = "lhd_18t"`` (a machine preset) — a name, or a table with ``preset = NAME`` and
     fields merged on top (``[env.lhd] preset = "lhd_10t"  payload = 10000.0``); likewise the
     learner: ``dqn = "stable"`` or ``[dqn] preset = "stable"  epsilon_decay = 600``."""
@@ -34,6 +35,11 @@ def _expand_names(tree: dict[str, Any]) -> dict[str, Any]:
             base = dataclasses.asdict(loader(value.pop("preset")))
             base.update(value)
             env[key] = base
+    routes = env.get("routes")
+    if isinstance(routes, list) and any(isinstance(r, str) for r in routes):
+        names = [r for r in routes if isinstance(r, str)]
+        tables = [r for r in routes if not isinstance(r, str)]
+        env["routes"] = tables + [dataclasses.asdict(c) for c in route_configs(names)]
     if env:
         tree["env"] = env
     learner = tree.get("dqn")

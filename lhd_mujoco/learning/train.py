@@ -31,7 +31,7 @@ import torch
 
 from lhd_mujoco import paths
 from lhd_mujoco.config import ExperimentCfg, to_dict
-from lhd_mujoco.envs.make import action_names, inner, make_env
+from lhd_mujoco.envs.make import action_names, for_episode, make_env
 from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.learning.dqn import DQNAgent, QNetwork
 from lhd_mujoco.learning.workers import EnvSpec, WorkerPool, episode_row, resolve_workers
@@ -81,7 +81,7 @@ def run_episode(
 ) -> EpisodeResult:
     """One episode of the shared rollout loop: act, store transitions and learn (unless
     ``greedy`` / not ``learn``), and stream it to ``recorder``."""
-    lhd = inner(env)
+    lhd = for_episode(env, seed)
     names = action_names(env)
     losses, qs = [], []
 

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from lhd_mujoco.config import DQNCfg, ExperimentCfg, from_dict, to_dict
-from lhd_mujoco.envs.make import action_names, inner, make_env
+from lhd_mujoco.envs.make import action_names, for_episode, inner, make_env
 from lhd_mujoco.envs.rollout import Episode, rollout
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.rerun_stream import capture_frame, capture_world
@@ -141,7 +141,7 @@ def worker_episode(
     record: bool,
 ) -> dict[str, Any]:
     """One training episode acted in a worker; what the learner needs of it."""
-    lhd = inner(env)
+    lhd = for_episode(env, seed)
     actor = Actor(weights, cfg.dqn, decisions, cfg.seed, episode)
     s, a, r, s2, done, k = [], [], [], [], [], []
     frames: list[dict] | None = [] if record else None

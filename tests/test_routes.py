@@ -1,0 +1,75 @@
+"""Many routes, one environment (``EnvCfg.routes``, ``lhd_mujoco.envs.routes``): each episode
+drives the route its seed draws, from that route's start; the same seed gives the same route
+and trajectory; a tunnel's routes share one compiled scene; bad route sets are refused."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from lhd_mujoco.cli.main import main
+from lhd_mujoco.config import PointRef
+from lhd_mujoco.envs.make import for_episode, inner, make_env
+from lhd_mujoco.envs.rollout import rollout
+from lhd_mujoco.envs.routes import RouteMix
+from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
+from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv, make_config
+from lhd_mujoco.machine.presets import PRESETS
+
+LHD_3T = dataclasses.asdict(PRESETS["lhd_3t"])
+
+
+@pytest.fixture(scope="module")
+def route_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("routes") / "intersection"
+    assert main(["scenario", "routes", "synthetic:intersection", "--machine", "lhd_3t", "-o",
+                 str(out)]) == 0  # fmt: skip
+    return out
+
+
+def test_each_episode_starts_at_its_routes_start(route_dir) -> None:
+    cfg = make_config(routes=[str(route_dir)], lhd=LHD_3T, action_set="tcb")
+    env = make_env(cfg, "dqn")
+    mix = env.unwrapped
+    assert isinstance(mix, RouteMix) and len(mix.routes) == 12
+    seen = set()
+    for seed in range(12):
+        lhd = for_episode(env, seed)
+        env.reset(seed=seed)
+        assert inner(env) is lhd  # the stack read before the reset is the episode's
+        start = resolve_scenario(mix.routes[mix.index]).start
+        assert np.linalg.norm(lhd.front_axle() - start[:2]) < 0.3
+        assert lhd.scenario.cfg == mix.routes[mix.index]
+        seen.add(mix.index)
+    assert len(seen) >= 6  # the draw spreads over the routes
+    assert len(mix._stacks) == 1  # one tunnel: one compiled scene for all its routes
+
+
+def test_same_seed_same_route_and_trajectory(route_dir) -> None:
+    cfg = make_config(routes=[str(route_dir)], lhd=LHD_3T, action_set="tcb")
+    runs = []
+    for _ in range(2):
+        env = make_env(cfg, "tcb_dqn")
+        eps = [rollout(env, lambda obs: (0, None), seed) for seed in (3, 5, 3)]
+        runs.append([(e.final_info["route"], [s.front_axle for s in e.steps]) for e in eps])
+    (a3, a5, a3b), (b3, b5, _) = runs
+    assert a3[0] == b3[0] and a5[0] == b5[0]
+    np.testing.assert_allclose(a3[1], b3[1], atol=1e-9)
+    np.testing.assert_allclose(a3[1], a3b[1], atol=1e-9)  # a route revisited drives the same
+
+
+def test_a_route_of_another_tunnel_or_other_observations_is_refused(route_dir) -> None:
+    env = LhdTunnelEnv(scenario="intersection", action_set="tcb")
+    with pytest.raises(ValueError, match="is not this environment's"):
+        env.use_scenario(resolve_scenario(scenario_config("network")))
+    base = scenario_config("intersection")
+    with_mid = dataclasses.replace(base, mid=PointRef(node=1))
+    with pytest.raises(ValueError, match="observations"):
+        env.use_scenario(resolve_scenario(with_mid))
+    assert env.scenario.cfg == base  # unchanged
+    empty = route_dir.parent / "empty"
+    empty.mkdir()
+    with pytest.raises(ValueError, match="without scenario files"):
+        make_config(routes=[str(empty)])
