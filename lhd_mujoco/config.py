@@ -356,7 +356,16 @@ class WallFollowerCfg:
     """When the follower keeps control (``lhd_mujoco.envs.tcb``): ``paper`` while the radar shows
     the straight-drift pattern (Algorithm 1, line 2); ``lookahead`` only while, besides, both
     forward-looking side rays (``RadarCfg.lookahead_range``) see a wall, so the agent is given
-    control before an opening reaches the side radars."""
+    control before an opening reaches the side radars; ``route`` the paper's, except before a
+    junction where the scenario's route turns by more than ``route_min_turn``: there, besides,
+    while the forward-looking ray on the side the route turns to sees a wall (a machine that
+    knows its route, as from dispatch, anticipates only the turns it cannot make from the
+    paper's hand-over point)."""
+    route_min_turn: float = 100.0
+    """``route`` hand-over: the smallest turn of the route at a junction [deg] (its heading 8 m
+    after the junction against 8 m before) for which the look-ahead ray hands over. Measured on
+    the network (docs/results.md): the paper's hand-over leaves its 90-degree first junction
+    passable and learnable, not its 120-degree second one."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,6 +21,7 @@ from lhd_mujoco.machine.presets import machine as preset
 
 BUNDLED = ("straight", "intersection", "network")
 EXP_LA = "tcb_dqn_network_lookahead"
+EXP_ROUTE = "tcb_dqn_network_route"
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -112,9 +113,34 @@ def test_lookahead_handover_gives_control_before_the_network_junctions() -> None
     assert y_ahead > y_paper + 4.0  # at least 4 m before the paper's hand-over
 
 
+def test_route_handover_is_the_papers_at_the_first_junction_and_early_at_the_second() -> None:
+    """``tcb_dqn_network_route``: the route turns 90 degrees right at intersection 1 and about
+    107 left at intersection 2 (``Scenario.junction_turns``); the agent gets its first decision
+    where the paper's hand-over gives it before the first, and about 3 m (front axle) earlier
+    before the second, from 12 m down the decline heading south."""
+    paper, paper_info = _first_decision("tcb_dqn_network")
+    route, info = _first_decision(EXP_ROUTE)
+    turns = route.lhd.scenario.junction_turns()
+    assert [round(t) for _, t in turns] == [-90, 107]
+    assert [s for s, _ in turns] == route.lhd.scenario.junctions_along_route()
+    assert route.lhd.next_turn() == pytest.approx(turns[0][1])
+    assert info["follower_steps"] == paper_info["follower_steps"] == 15
+    np.testing.assert_allclose(route.lhd.front_axle(), paper.lhd.front_axle(), atol=1e-9)
+    assert route.lhd.reading.opening_ahead  # the rays see intersection 1 and do not count
+    south = PointRef(xy=(39.9, -12.0), yaw=-90.0)
+    (paper, _), (route, _) = (_first_decision(e, south) for e in ("tcb_dqn_network", EXP_ROUTE))
+    assert route.lhd.next_turn() == pytest.approx(turns[1][1], abs=1.0)
+    y_paper, y_route = paper.lhd.front_axle()[1], route.lhd.front_axle()[1]
+    assert y_route == pytest.approx(-32.4, abs=0.5)
+    assert y_route > y_paper + 2.5
+    assert route.lhd.reading.opening_on("radar_left")
+
+
 def test_handover_config_is_checked() -> None:
     with pytest.raises(ValueError, match="lookahead_range"):
         make_config(follower={"handover": "lookahead"})
+    with pytest.raises(ValueError, match="lookahead_range"):
+        make_config(follower={"handover": "route"})
     with pytest.raises(ValueError, match=r"follower\.handover"):
         make_config(follower={"handover": "early"})
     with pytest.raises(ValueError, match=r"follower\.handover"):

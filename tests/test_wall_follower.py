@@ -114,3 +114,22 @@ def test_centre_steering_drives_the_straight_drift_and_keeps_to_its_middle() -> 
         past = [s for s in ep.steps if s.front_axle[0] > 20.0]
         assert past and max(abs(s.front_axle[1]) for s in past) < 0.8, seed
         assert max(abs(math.degrees(s.articulation)) for s in ep.steps) <= 25.0 + 0.5
+
+
+def test_route_handover_looks_ahead_only_to_a_sharp_turn_on_its_side() -> None:
+    """The ``route`` hand-over: the paper's pattern before a gentle turn (or with no route);
+    before a turn sharper than ``route_min_turn`` only the look-ahead ray on the turn's side
+    counts."""
+    follower = WallFollower(WallFollowerCfg(handover="route", route_min_turn=100.0))
+    reading = _reading(_wall(2.5), _wall(-2.5))
+    reading.lookahead = (math.nan, 3.0)  # an opening ahead on the left, a wall on the right
+    assert reading.straight_pattern
+    assert follower.in_control(reading, None)  # no route: the paper's hand-over
+    assert follower.in_control(reading, 90.0)  # a 90-degree left turn: the paper's
+    assert not follower.in_control(reading, 107.0)  # a sharp left turn: the opening hands over
+    assert follower.in_control(reading, -107.0)  # a sharp right turn: the right ray sees a wall
+    reading.lookahead = (3.0, math.nan)
+    assert not follower.in_control(reading, -107.0) and follower.in_control(reading, 107.0)
+    blocked = _reading(_wall(2.5), _wall(-2.5), [[FRONT_X + 3.0, 0.0]])  # the pattern broken
+    blocked.lookahead = (3.0, 3.0)
+    assert not follower.in_control(blocked, None) and not follower.in_control(blocked, 107.0)

@@ -20,7 +20,7 @@ from lhd_mujoco.machine.drive import DriveCommand
 from lhd_mujoco.machine.radar import RadarReading
 
 #: The hand-overs :meth:`WallFollower.in_control` knows (``WallFollowerCfg.handover``).
-HANDOVERS = ("paper", "lookahead")
+HANDOVERS = ("paper", "lookahead", "route")
 #: The steering laws :meth:`WallFollower.command` knows (``WallFollowerCfg.steering``).
 STEERINGS = ("paper", "centre")
 #: Least spread along the machine [m] of a side fan's detections that gives a wall's direction.
@@ -47,13 +47,21 @@ class WallFollower:
         self.cfg = cfg or WallFollowerCfg()
         check_config(self.cfg)
 
-    def in_control(self, reading: RadarReading) -> bool:
+    def in_control(self, reading: RadarReading, next_turn: float | None = None) -> bool:
         """Algorithm 1, line 2: L_f false, L_l true and L_r true (the ``paper`` hand-over);
         with the ``lookahead`` hand-over, besides, no opening seen ahead by the forward-looking
-        side rays."""
+        side rays; with the ``route`` hand-over, besides, no opening seen ahead by the ray on
+        the side of ``next_turn`` (the route's turn at its next junction [deg], positive left)
+        when that turn is sharper than ``route_min_turn`` (else the paper's)."""
+        if not reading.straight_pattern:
+            return False
         if self.cfg.handover == "lookahead":
-            return reading.straight_pattern and not reading.opening_ahead
-        return reading.straight_pattern
+            return not reading.opening_ahead
+        if self.cfg.handover == "route":
+            if next_turn is None or abs(next_turn) <= self.cfg.route_min_turn:
+                return True
+            return not reading.opening_on(C.RADAR_LEFT if next_turn > 0 else C.RADAR_RIGHT)
+        return True
 
     def command(self, reading: RadarReading, articulation: float) -> DriveCommand:
         """The drive command for the next decision (``articulation`` = current command [rad])."""

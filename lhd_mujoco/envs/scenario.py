@@ -44,6 +44,8 @@ def scenario_config(name_or_path: str) -> ScenarioCfg:
 
 #: Floor grade between the axles above which a start is pitched with the floor [m/m].
 PITCHED_START_GRADE = 0.02
+#: How far before and after a junction the route's turn there is measured [m].
+TURN_SPAN = 8.0
 
 
 @dataclasses.dataclass
@@ -61,6 +63,9 @@ class Scenario:
     junctions: np.ndarray  # (J, 2) intersections of the tunnel [m]
     floor: Callable[[np.ndarray], float] | None = None
     """Floor height [m] under a plan point (imported tunnels: from the route graph)."""
+    _turns: list[tuple[float, float]] | None = dataclasses.field(
+        default=None, repr=False, compare=False
+    )
 
     def junctions_along_route(self, within: float = 3.0) -> list[float]:
         """Distances along the route [m] of the intersections it passes (those within
@@ -73,6 +78,19 @@ class Scenario:
             for j in self.junctions
             if np.linalg.norm(np.asarray(j) - pts, axis=1).min() < within
         )
+
+    def junction_turns(self, span: float = TURN_SPAN) -> list[tuple[float, float]]:
+        """``(s, turn)`` of each intersection along the route (``junctions_along_route``):
+        its distance along the route [m] and the route's turn there [deg, positive left], its
+        heading ``span`` m after the junction against ``span`` m before."""
+        if self._turns is None:
+            out = []
+            for s in self.junctions_along_route():
+                before = self.route.heading_at(max(s - span, 0.0))
+                after = self.route.heading_at(min(s + span, self.route.length))
+                out.append((s, math.degrees(math.remainder(after - before, math.tau))))
+            self._turns = out
+        return self._turns
 
     def _start_slope(self, lhd: LhdCfg) -> float:
         """Floor rise from the rear axle to the front axle at the start [m] (0 below

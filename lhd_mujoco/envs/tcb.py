@@ -45,7 +45,7 @@ class TcbWrapper(gym.Wrapper):
         lhd = self.env.unwrapped
         total, drivers = 0.0, []
         terminated = truncated = False
-        while lhd.follower.in_control(lhd.reading):
+        while lhd.follower_in_control():
             obs, reward, terminated, truncated, info = self.env.step(self.follow)
             total += reward
             drivers.append(FOLLOWER)

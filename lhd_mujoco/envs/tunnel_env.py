@@ -53,6 +53,9 @@ SETTLE_TIME = 0.2
 START_DRAWS = 20
 #: The drivers a step can have: the agent's action, or the wall-follower's (Algorithm 1).
 AGENT, FOLLOWER = "agent", "follower"
+#: A junction is behind the machine once its front axle is this far beyond it along the route
+#: [m] (the ``route`` hand-over then looks to the next one).
+TURN_PASSED = 5.0
 
 
 def make_config(config: EnvCfg | dict[str, Any] | None = None, **overrides: Any) -> EnvCfg:
@@ -72,9 +75,10 @@ def make_config(config: EnvCfg | dict[str, Any] | None = None, **overrides: Any)
     if config.action_set not in TASKS:
         raise ValueError(f"env.action_set: {config.action_set!r} is not one of {sorted(TASKS)}")
     check_follower(config.follower, where="env.follower")
-    if config.follower.handover == "lookahead" and config.radar.lookahead_range <= 0:
+    if config.follower.handover in ("lookahead", "route") and config.radar.lookahead_range <= 0:
         raise ValueError(
-            "env.follower.handover = 'lookahead' needs the forward-looking side rays: "
+            f"env.follower.handover = {config.follower.handover!r} needs the forward-looking "
+            "side rays: "
             "set env.radar.lookahead_range > 0 [m]"
         )
     return config
@@ -184,6 +188,24 @@ class LhdTunnelEnv(gym.Env):
         if point is None:
             return None
         return float(np.linalg.norm(self.front_axle() - point[:2]))
+
+    def next_turn(self) -> float | None:
+        """The route's turn [deg, positive left] at its next junction: the first one the front
+        axle is not yet ``TURN_PASSED`` m beyond along the route (None: no route or no junction
+        left). Only the ``route`` hand-over reads it (no part of the states)."""
+        turns = self.scenario.junction_turns()
+        if not turns:
+            return None
+        s = self.scenario.route.project(self.front_axle())
+        for s_j, turn in turns:
+            if s < s_j + TURN_PASSED:
+                return turn
+        return None
+
+    def follower_in_control(self) -> bool:
+        """Whether the wall-follower keeps control now (the TCB hand-over, ``env.follower``)."""
+        turn = self.next_turn() if self.cfg.follower.handover == "route" else None
+        return self.follower.in_control(self.reading, turn)
 
     def _observation(self) -> np.ndarray:
         space = self.observation_space

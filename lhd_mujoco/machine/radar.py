@@ -151,6 +151,13 @@ class RadarReading:
             raise ValueError("this reading has no look-ahead rays (RadarCfg.lookahead_range = 0)")
         return bool(np.isnan(self.lookahead).any())
 
+    def opening_on(self, side: str) -> bool:
+        """The forward-looking ray on ``side`` (``C.RADAR_LEFT`` or ``C.RADAR_RIGHT``) sees no
+        wall within its reach (needs look-ahead rays)."""
+        if self.lookahead is None:
+            raise ValueError("this reading has no look-ahead rays (RadarCfg.lookahead_range = 0)")
+        return bool(math.isnan(self.lookahead[(C.RADAR_LEFT, C.RADAR_RIGHT).index(side)]))
+
     def all_rays(self) -> np.ndarray:
         """Every ray's distance in a fixed order (front, left, right), NaN for no detection."""
         return np.concatenate([self.dist[name] for name in C.RADARS])
