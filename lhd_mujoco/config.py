@@ -383,6 +383,9 @@ class EnvCfg:
     """Scenarios to train and evaluate on in turn (``lhd_mujoco.envs.routes``): each episode
     draws one; () = ``scenario`` only. In a TOML: bundled names, scenario files or folders of
     them (``lhd scenario routes`` writes such folders)."""
+    route_draw: str = "random"
+    """How an episode's route is drawn from ``routes``: ``random`` (from the episode's seed) or
+    ``cycle`` (the seed modulo the number of routes: every route once in as many episodes)."""
     reward: RewardCfg = RewardCfg()
     action_set: str = "tcb"
     """dqn (forward, backward, left, right; states v, gamma, s3, s4), tcb (decrease, increase;

@@ -5,6 +5,7 @@ and trajectory; a tunnel's routes share one compiled scene; bad route sets are r
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -73,3 +74,44 @@ def test_a_route_of_another_tunnel_or_other_observations_is_refused(route_dir) -
     empty.mkdir()
     with pytest.raises(ValueError, match="without scenario files"):
         make_config(routes=[str(empty)])
+
+
+def test_route_task_tells_the_turn_at_the_next_junction(route_dir) -> None:
+    """``tcb_route``: at the hand-over the states hold the route's turn at the junction ahead
+    (the angle between the drifts in and out, from the route graph's node positions: left
+    positive, about 0 straight on) and the distance to it along the route; once the machine
+    is 5 m past the junction, no turn is left."""
+    import math
+
+    from lhd_mujoco.tunnel.topology import RouteGraph
+
+    cfg = make_config(
+        routes=[str(route_dir)], route_draw="cycle", lhd=LHD_3T, action_set="tcb_route"
+    )
+    env = make_env(cfg, "tcb_dqn")
+    mix = env.unwrapped
+    names = inner(env).observation_names()
+    i_turn, i_ahead = names.index("next_turn"), names.index("distance_to_junction")
+    folder = inner(env).scenario.tunnel
+    g = RouteGraph.load(Path(folder).parent / "route.json")
+    kinds = {"left": 0, "right": 0, "straight": 0}
+    for seed in range(12):
+        obs, _ = env.reset(seed=seed)
+        lhd = inner(env)
+        sc = mix.routes[mix.index]
+        a, j, b = (np.asarray(g.nodes[n].xyz[:2]) for n in (sc.start.along[0], 1, sc.goal.along[1]))
+        h_in, h_out = math.atan2(*(j - a)[::-1]), math.atan2(*(b - j)[::-1])
+        expected = math.remainder(h_out - h_in, math.tau)
+        assert obs[i_turn] == pytest.approx(expected, abs=math.radians(12))
+        s_j = lhd.scenario.junctions_along_route()[0]
+        s_now = lhd.scenario.route.project(lhd.front_axle())
+        assert obs[i_ahead] == pytest.approx(max(s_j - s_now, 0.0), abs=1e-4)
+        kinds["left" if expected > 0.5 else "right" if expected < -0.5 else "straight"] += 1
+        # drive on with hold (straight on) until past the junction: no turn left to tell
+        while lhd.scenario.route.project(lhd.front_axle()) < s_j + 6.0:
+            obs, _, term, trunc, _ = env.step(2)
+            if term or trunc:
+                break
+        else:
+            assert obs[i_turn] == 0.0 and obs[i_ahead] == 0.0
+    assert kinds == {"left": 4, "right": 4, "straight": 4}  # cycle: each route once

@@ -4,6 +4,7 @@ exported policy, the rerun recording checked against the episode logs, and evalu
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -204,3 +205,23 @@ def test_evaluate_on_another_machine_class(finished: Run) -> None:
     assert machine("lhd_3t").front_axle_to_joint < finished.experiment().env.lhd.front_axle_to_joint
     with pytest.raises(ValueError, match="unknown machine 'lhd_9t'"):
         evaluate(finished.root, episodes=1, record=False, progress=False, machine="lhd_9t")
+
+
+def test_evaluate_on_a_folder_of_routes(finished: Run, tmp_path) -> None:
+    """``lhd eval RUN --scenario FOLDER``: every route of a route set in turn, ``episodes``
+    each, reported per route, written to ``eval_<folder>/``."""
+    routes = tmp_path / "box_routes"
+    routes.mkdir()
+    base = (Path(__file__).parents[1] / "configs/scenarios/procedural_crossing.toml").read_text()
+    for i, y in enumerate((0.0, 0.4)):
+        text = base.replace("description = ", f'description = "start y {y}" #', 1)
+        (routes / f"r{i}.toml").write_text(
+            text.replace("start = { xy = [9.0, 0.0]", f"start = {{ xy = [9.0, {y}]")
+        )
+    report = evaluate(finished.root, episodes=2, record=False, progress=False, scenario=str(routes))
+    assert [e["route"] for e in report.episodes] == ["start y 0.0", "start y 0.4"] * 2
+    s = report.summary
+    assert s["episodes"] == 4 and s["routes"] == 2
+    assert s["routes_at_goal"] == sum(all(v) for v in report.by_route().values())
+    assert "routes at the goal" in "\n".join(report.lines())
+    assert (finished.root / "eval_box_routes" / "eval.json").is_file()

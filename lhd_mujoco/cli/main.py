@@ -134,7 +134,10 @@ def _eval(args: argparse.Namespace) -> int:
     print("\n".join(report.lines()))
     print()
     print(report.table())
-    where = f"eval_{Path(args.scenario).stem}" if args.scenario else "eval"
+    where = "eval"
+    if args.scenario:
+        folder = Path(args.scenario)
+        where = f"eval_{folder.resolve().name if folder.is_dir() else folder.stem}"
     where += f"_{args.machine}" if args.machine else ""
     print(f"\nwritten: {Path(args.run) / where}")
     return 0
@@ -291,11 +294,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("eval", help="run a trained policy greedily and report")
     ev.add_argument("run", help="run folder (runs/<name>)")
-    ev.add_argument("--episodes", type=int, default=10)
+    ev.add_argument(
+        "--episodes", type=int, default=None, help="default 10 (1 per route of a folder)"
+    )
     ev.add_argument("--no-record", action="store_true", help="no eval.rrd recording")
     ev.add_argument(
         "--scenario",
-        help="run the policy on another scenario (a bundled name or a TOML file) -> eval_<name>/",
+        help="run the policy on another scenario (a bundled name or a TOML file) or a folder of "
+        "them (a route set, `lhd scenario routes`) -> eval_<name>/",
     )
     _add_machine(ev)  # another machine class than the run trained with -> eval[_<scenario>]_<name>/
     ev.set_defaults(func=_eval)

@@ -284,6 +284,30 @@ def _new(args: argparse.Namespace) -> int:
     return 0
 
 
+def pursuit_blocked(made: Made, path, lhd: LhdCfg) -> str:
+    """Why the pure-pursuit controller cannot drive ``made``'s route from its start to its
+    goal without contact ('' when it can): the route's drivable path (its junction corners as
+    arcs of 1.3 times the machine's turning radius at 30 degrees), full model."""
+    from lhd_mujoco.studies.route_drive import drive_route
+
+    sc = made.scenario
+    xy = path.drivable_xy(radius=1.3 * lhd.turning_radius(math.radians(30.0)))
+    a = int(np.argmin(np.linalg.norm(xy - sc.start[:2], axis=1)))
+    b = int(np.argmin(np.linalg.norm(xy - sc.goal[:2], axis=1)))
+    if b <= a + 4:
+        return "the goal is not ahead of the start along the route"
+    length = float(np.linalg.norm(np.diff(xy[a : b + 1], axis=0), axis=1).sum())
+    rep = drive_route(
+        sc.tunnel, xy[a : b + 1], 1.6, lhd=lhd, z=float(sc.start[2]), max_time=2.5 * length / 1.6
+    )
+    if rep.crash_steps or rep.progress < rep.route_length - 1.0:
+        return (
+            f"pure pursuit touches the tunnel ({rep.crash_steps} steps) or stops short "
+            f"({rep.progress:.1f} of {rep.route_length:.1f} m)"
+        )
+    return ""
+
+
 def _routes(args: argparse.Namespace) -> int:
     """Every route from a drift end to another through 1..N junctions, one TOML each."""
     import shutil
@@ -329,6 +353,11 @@ def _routes(args: argparse.Namespace) -> int:
             except ValueError as e:
                 skipped.append(f"{a} -> {b}: {e}")
                 continue
+            if args.drivable:
+                why = pursuit_blocked(made, path, lhd)
+                if why:
+                    skipped.append(f"{a} -> {b}: {why}")
+                    continue
             name = f"{folder.name}_{a}_{b}.toml"
             comment = (
                 f"Made by `lhd scenario routes {args.meshdir} --machine {args.machine}`: route "
@@ -449,6 +478,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     rts.add_argument("--max-junctions", type=int, default=2)
     rts.add_argument("--start-s", type=float, default=4.0, help="first start tried [m]")
     rts.add_argument("--step", type=float, default=0.5, help="start search step [m]")
+    rts.add_argument(
+        "--drivable",
+        action="store_true",
+        help="keep only routes the pure-pursuit controller drives to the goal without contact",
+    )
     rts.add_argument("-o", "--output", required=True, help="the folder to write the TOMLs to")
     rts.set_defaults(func=_routes)
     chk = sub.add_parser("check", help="whether a scenario's start is clear; clear placements")

@@ -32,10 +32,16 @@ def _lhd_of(stack: gym.Env) -> LhdTunnelEnv:
     return getattr(base, "lhd", base)
 
 
-def route_index(seed: int | None, n: int, rng: np.random.Generator) -> int:
+#: ``EnvCfg.route_draw`` values.
+DRAWS = ("random", "cycle")
+
+
+def route_index(seed: int | None, n: int, rng: np.random.Generator, draw: str = "random") -> int:
     """Which of ``n`` routes an episode reset with ``seed`` drives (``rng`` when None)."""
     if seed is None:
         return int(rng.integers(n))
+    if draw == "cycle":
+        return seed % n
     return int(np.random.default_rng([seed, 0x524F55]).integers(n))
 
 
@@ -49,6 +55,8 @@ class RouteMix(gym.Env):
         super().__init__()
         if not config.routes:
             raise ValueError("env.routes: a route mix needs at least one scenario")
+        if config.route_draw not in DRAWS:
+            raise ValueError(f"env.route_draw: {config.route_draw!r} is not one of {DRAWS}")
         self.cfg = config
         self.routes: list[ScenarioCfg] = list(config.routes)
         self._build = build
@@ -80,7 +88,7 @@ class RouteMix(gym.Env):
         """Make the route an episode reset with ``seed`` drives the current one (``reset``
         does this itself; the rollout calls it first so that the stack it reads is that
         episode's)."""
-        self._activate(route_index(seed, len(self.routes), self.np_random))
+        self._activate(route_index(seed, len(self.routes), self.np_random, self.cfg.route_draw))
 
     def _activate(self, i: int) -> gym.Env:
         if i == self.index:

@@ -7,6 +7,8 @@ environment never branches on the set's name.
   [v, γ, D_l, D_r, D_f], or [v, γ, D_l, D_r, D_m, D_f] when the scenario has a mid point;
 * ``tcb_hold``: the ``tcb`` actions and hold (drive on at the TCB speed, γ unchanged), the
   ``tcb`` states (beside the paper, for hand-overs before the junction);
+* ``tcb_route``: the ``tcb_hold`` actions; the ``tcb`` states (no mid point) and the route's
+  turn at the next junction [rad] and the distance to it [m] (one policy for any route);
 * ``rich``: forward, backward, left, right, hold; states [v, γ, D_l, D_r, D_front, D_f,
   heading error and distance to the next route node, (D_m)] then every radar ray as a share of
   its detection range (1 = nothing);
@@ -79,6 +81,7 @@ class Task:
             "d_right": cfg.radar.side_range,
             "d_front": cfg.radar.front_range,
             "heading_to_next_node": math.pi,
+            "next_turn": math.pi / 2,
         }
         names = self.observation_names()
         scale = [typical.get(n, 1.0 if n.startswith("radar_") else 20.0) for n in names]
@@ -94,7 +97,7 @@ class Task:
                 lo.append(-vmax), hi.append(vmax)
             elif name == "articulation":
                 lo.append(-gmax), hi.append(gmax)
-            elif name == "heading_to_next_node":
+            elif name in ("heading_to_next_node", "next_turn"):
                 lo.append(-math.pi), hi.append(math.pi)
             elif name.startswith("radar_"):
                 lo.append(0.0), hi.append(1.0)
@@ -159,6 +162,32 @@ class TcbHoldTask(TcbTask):
         return DriveCommand(speed=speed, articulation=env.handles.articulation_command(env.data))
 
 
+class TcbRouteTask(TcbHoldTask):
+    """Beyond the paper: one policy for any route. The ``tcb_hold`` actions; the ``tcb``
+    states (without a mid point) and what a real LHD gets from dispatch about its route: the
+    turn it takes at the next junction [rad, positive left; 0 straight on or none left] and
+    how far along the route that junction lies [m, 0 once reached]
+    (``LhdTunnelEnv.next_junction``)."""
+
+    name = "tcb_route"
+
+    def observation_names(self) -> list[str]:
+        names = ["speed", "articulation", "d_left", "d_right", "distance_to_goal"]
+        return [*names, "next_turn", "distance_to_junction"]
+
+    def observation(self) -> list[float]:
+        env = self.env
+        h, d, r = env.handles, env.data, env.reading
+        turn, ahead = 0.0, 0.0
+        nxt = env.next_junction()
+        if nxt is not None:
+            s_j, deg = nxt
+            turn = math.radians(deg)
+            ahead = max(s_j - env.scenario.route.project(env.front_axle()), 0.0)
+        goal = env.distance_to(env.scenario.goal)
+        return [h.wheel_speed(d), h.articulation(d), r.d_left, r.d_right, goal, turn, ahead]
+
+
 class RichTask(Task):
     name = "rich"
     actions = (Action.FORWARD, Action.BACKWARD, Action.LEFT, Action.RIGHT, None)
@@ -220,5 +249,5 @@ class CommandTask(RichTask):
 
 
 TASKS: dict[str, type[Task]] = {
-    t.name: t for t in (DqnTask, TcbTask, TcbHoldTask, RichTask, CommandTask)
+    t.name: t for t in (DqnTask, TcbTask, TcbHoldTask, TcbRouteTask, RichTask, CommandTask)
 }

@@ -219,18 +219,24 @@ class LhdTunnelEnv(gym.Env):
             return None
         return float(np.linalg.norm(self.front_axle() - point[:2]))
 
-    def next_turn(self) -> float | None:
-        """The route's turn [deg, positive left] at its next junction: the first one the front
-        axle is not yet ``TURN_PASSED`` m beyond along the route (None: no route or no junction
-        left). Only the ``route`` hand-over reads it (no part of the states)."""
-        turns = self.scenario.junction_turns()
+    def next_junction(self) -> tuple[float, float] | None:
+        """``(s, turn)`` of the route's next junction: its distance along the route [m] and the
+        route's turn there [deg, positive left]; the next one is the first the front axle is
+        not yet ``TURN_PASSED`` m beyond along the route (None: no route or no junction left)."""
+        turns = self.scenario.junction_turns() if self.scenario.route is not None else []
         if not turns:
             return None
         s = self.scenario.route.project(self.front_axle())
         for s_j, turn in turns:
             if s < s_j + TURN_PASSED:
-                return turn
+                return s_j, turn
         return None
+
+    def next_turn(self) -> float | None:
+        """The route's turn [deg, positive left] at its next junction (:meth:`next_junction`;
+        None: none left)."""
+        j = self.next_junction()
+        return None if j is None else j[1]
 
     def follower_in_control(self) -> bool:
         """Whether the wall-follower keeps control now (the TCB hand-over, ``env.follower``)."""

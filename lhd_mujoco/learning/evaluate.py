@@ -15,7 +15,7 @@ import torch
 from lhd_mujoco.config import to_dict
 from lhd_mujoco.envs.make import action_names, for_episode, inner, make_env
 from lhd_mujoco.envs.rollout import rollout
-from lhd_mujoco.envs.scenario import scenario_config
+from lhd_mujoco.envs.scenario import route_configs, scenario_config
 from lhd_mujoco.learning.train import load_policy
 from lhd_mujoco.machine.presets import machine as preset
 from lhd_mujoco.recording.episode import EpisodeLog
@@ -86,14 +86,25 @@ class EvalReport:
             "mean_time_to_goal": float(np.mean(goals)) if goals else math.nan,
             "mean_path_length": float(np.mean([e["path_length"] for e in eps])),
             "mean_reversals": float(np.mean([e["reversals"] for e in eps])),
+            "routes": len(self.by_route()),
+            "routes_at_goal": sum(all(ok) for ok in self.by_route().values()),
         }
 
+    def by_route(self) -> dict[str, list[bool]]:
+        """Each route's episodes' success, in the order first driven."""
+        out: dict[str, list[bool]] = {}
+        for e in self.episodes:
+            out.setdefault(e.get("route", ""), []).append(bool(e["success"]))
+        return out
+
     def table(self) -> str:
-        """A Markdown table like the paper's Tables 5-7."""
+        """A Markdown table like the paper's Tables 5-7 (with each episode's route when the
+        episodes drove several)."""
+        several = len(self.by_route()) > 1
         return actions_table(
             [
                 (
-                    str(e["episode"]),
+                    f"{e['episode']} ({e['route']})" if several else str(e["episode"]),
                     e["actions"],
                     [
                         f"{e['agent_return']:.2f}",
@@ -115,20 +126,26 @@ class EvalReport:
             f"  time to goal       {s['mean_time_to_goal']:.1f} s (successful episodes)",
             f"  path length        {s['mean_path_length']:.1f} m",
             f"  steering reversals {s['mean_reversals']:.1f} per episode",
-        ]
+        ] + (
+            [f"  routes at the goal {s['routes_at_goal']} of {s['routes']} (every episode)"]
+            if s["routes"] > 1
+            else []
+        )
 
 
 def evaluate(
     root: Path,
-    episodes: int = 10,
+    episodes: int | None = None,
     record: bool = True,
     progress: bool = True,
     scenario: str | None = None,
     machine: str | None = None,
 ) -> EvalReport:
     """Run the greedy policy of the run in ``root``; writes ``eval/`` there (``eval_<scenario>/``
-    when ``scenario``, a bundled name or a TOML file, replaces the one it trained on;
-    ``..._<machine>`` when ``machine``, a preset name, replaces the machine it trained with)."""
+    when ``scenario``, a bundled name, a TOML file or a folder of them (a route set:
+    ``episodes`` per route, every route in turn), replaces what it trained on;
+    ``..._<machine>`` when ``machine``, a preset name, replaces the machine it trained with).
+    ``episodes``: default 10 (1 per route of a folder)."""
     from tqdm import tqdm
 
     run = Run(root)
@@ -138,9 +155,15 @@ def evaluate(
     q, meta = load_policy(run.policy)
     env_cfg = cfg.env
     out = run.root / "eval"
-    if scenario is not None:
-        env_cfg = dataclasses.replace(env_cfg, scenario=scenario_config(scenario))
+    if scenario is not None and Path(scenario).is_dir():
+        routes = tuple(route_configs([scenario]))
+        env_cfg = dataclasses.replace(env_cfg, routes=routes, route_draw="cycle")
+        episodes = (episodes or 1) * len(routes)
+        out = run.root / f"eval_{Path(scenario).resolve().name}"
+    elif scenario is not None:
+        env_cfg = dataclasses.replace(env_cfg, scenario=scenario_config(scenario), routes=())
         out = run.root / f"eval_{Path(scenario).stem}"
+    episodes = episodes or 10
     if machine is not None:
         env_cfg = dataclasses.replace(env_cfg, lhd=preset(machine))
         out = out.with_name(f"{out.name}_{machine}")
@@ -183,6 +206,7 @@ def evaluate(
                 {
                     "episode": i,
                     "seed": seed,
+                    "route": lhd.scenario.cfg.description,
                     "return": ep.episode_return,
                     "agent_return": ep.agent_return,
                     "success": ep.success,
