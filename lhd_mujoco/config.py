@@ -141,6 +141,12 @@ class SimCfg:
     """The machine moves to another tile when its joint is this far outside its cell [m]."""
     tile_cache: int = 16
     """Compiled tiles kept (least recently used dropped)."""
+    static_once: bool = True
+    """Place the static geoms (the tunnel's, on the world body) once, when the data is reset,
+    instead of in every step's ``mj_kinematics`` (MuJoCo's sleep flag, ``mjENBL_SLEEP``, with
+    the machine's tree never allowed to sleep): the same trajectory to the bit, and a step's
+    kinematics no longer grows with the hulls (real drift tile 15 -> 1.7 us, full model 78 ->
+    2 us). False: every geom placed every step (MuJoCo's default)."""
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:

@@ -112,3 +112,27 @@ def test_tile_holds_every_hull_within_reach(envs):
             dy = np.maximum(0.0, np.maximum(b[:, 1] - xy[1], xy[1] - b[:, 3]))
             near = {tiles.names[i] for i in np.flatnonzero(np.hypot(dx, dy) <= reach)}
             assert near <= kept
+
+
+def test_static_geoms_placed_once_same_trajectory(envs):
+    """``sim.static_once`` (MuJoCo's sleep flag: the world body's geoms placed by mj_resetData,
+    not every step) drives the same route to the bit, in the tiled and the full model, and
+    leaves the wall hulls where MuJoCo's default places them."""
+    for tiles in (False, True):
+        every = LhdTunnelEnv(
+            scenario="intersection",
+            follower_action=True,
+            terminate_on_crash=False,
+            sim={"tiles": tiles, "tile_size": 8.0, "static_once": False},
+        )
+        assert not every.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+        assert envs[tiles].model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+        a, ca = drive(every)
+        b, cb = drive(envs[tiles])
+        assert ca == cb
+        np.testing.assert_array_equal(a, b)
+        static = envs[tiles].model.geom_bodyid == 0
+        np.testing.assert_array_equal(
+            every.data.geom_xpos[static], envs[tiles].data.geom_xpos[static]
+        )
+        every.close()

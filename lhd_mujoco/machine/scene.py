@@ -80,6 +80,12 @@ def scene_spec(
     spec = lhd_spec(lhd)
     spec.modelname = "lhd_scene"
     spec.option.timestep = sim.timestep
+    if sim.static_once:
+        # MuJoCo skips the geoms of static bodies in mj_kinematics when sleeping is enabled
+        # (mj_resetData places them); the machine's tree must then never sleep, so the
+        # dynamics are MuJoCo's default ones (bit-identical, tests/test_fast_model.py).
+        spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        spec.body(C.REAR_FRAME).sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
     configure_radar(spec, radar, sensors=sim.radar_sensors)
     _add_world_dressing(spec)
     frame = spec.worldbody.add_frame()
