@@ -74,6 +74,11 @@ HOME_KEY = "home"
 # --- contact bits ---------------------------------------------------------------------------
 LHD_CONTYPE, LHD_CONAFFINITY = 2, 1
 TUNNEL_CONTYPE, TUNNEL_CONAFFINITY = 1, 2
+#: In a composed scene with ``SimCfg.floor_piece`` the floor geoms get these bits, the machine
+#: geoms that collide with the floor the conaffinity bit FLOOR_CONTYPE as well, and the long
+#: boxes' floor pieces (``<box><FLOOR_PIECE_SUFFIX><i>``, contype 0) only that bit.
+FLOOR_CONTYPE, FLOOR_CONAFFINITY = 4, 0
+FLOOR_PIECE_SUFFIX = "_floorpiece"
 
 # --- tunnel conventions (procedural and imported tunnels alike) -----------------------------
 #: Collision geoms of the rock around the open space (convex hulls or boxes), invisible to rays.

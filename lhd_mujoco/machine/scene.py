@@ -95,11 +95,61 @@ def scene_spec(
         tspec = tunnel_spec(tunnel)
         if keep_walls is not None:
             _drop_walls(tspec, set(keep_walls))
+    if sim.floor_piece > 0:
+        _floor_pieces(spec, tspec, sim.floor_piece)
     spec.attach(tspec, frame=frame, prefix=TUNNEL_NAMESPACE)
     root = spec.body(C.REAR_FRAME)
     root.pos = [pose.x, pose.y, pose.z + lhd.wheel_radius]
     root.quat = [math.cos(pose.yaw / 2), 0.0, 0.0, math.sin(pose.yaw / 2)]
     return spec
+
+
+def _floor_pieces(spec: mujoco.MjSpec, tspec: mujoco.MjSpec, piece: float) -> None:
+    """Floor contact through pieces (``SimCfg.floor_piece``): the floor geoms of ``tspec`` get
+    the FLOOR bits. Boxes that reach below the wheel axles (the machine at rest on level
+    ground) and are longer than ``piece`` along the machine collide with the walls whole and
+    with the floor through ``n`` boxes that fill them exactly, side by side along the body's
+    x axis (same contact parameters, no mass); every other collision geom collides with both
+    as before. MuJoCo tests every height-field prism under a geom whose top is above the
+    geom's lowest point: on a ramp, most of those under a long box however high it stands."""
+    for g in tspec.geoms:
+        if g.name.startswith(C.TUNNEL_FLOOR_PREFIX):
+            g.contype, g.conaffinity = C.FLOOR_CONTYPE, C.FLOOR_CONAFFINITY
+    # the lowest point of every geom above the ground, the machine at rest on level ground
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    tyres = [model.geom(t).id for t in C.TYRE_GEOMS]
+    axle = float(model.geom_size[tyres[0], 0])
+    ground = min(data.geom_xpos[t, 2] - model.geom_size[t, 0] for t in tyres)
+    for name in C.LHD_BODIES:
+        body = spec.body(name)
+        for g in list(body.geoms):
+            if not (g.contype & C.LHD_CONTYPE):
+                continue
+            gid = model.geom(g.name).id
+            zrow = data.geom_xmat[gid].reshape(3, 3)[2]
+            low = data.geom_xpos[gid, 2] + zrow @ model.geom_aabb[gid, :3]
+            low -= np.abs(zrow) @ model.geom_aabb[gid, 3:] + ground
+            n = math.ceil(2.0 * g.size[0] / piece - 1e-9)
+            is_box = g.type == mujoco.mjtGeom.mjGEOM_BOX
+            straight = np.allclose(g.quat, [1.0, 0.0, 0.0, 0.0])
+            if not is_box or n <= 1 or not straight or low >= axle:
+                g.conaffinity |= C.FLOOR_CONTYPE
+                continue
+            half = [g.size[0] / n, g.size[1], g.size[2]]
+            for i in range(n):
+                p = body.add_geom()
+                for attr in (
+                    "type", "condim", "priority", "friction", "solref", "solimp", "adhesion",
+                    "margin", "gap", "group", "rgba",
+                ):  # fmt: skip
+                    setattr(p, attr, getattr(g, attr))
+                p.name = f"{g.name}{C.FLOOR_PIECE_SUFFIX}{i}"
+                p.size = half
+                p.pos = [g.pos[0] - g.size[0] + (2 * i + 1) * half[0], g.pos[1], g.pos[2]]
+                p.density, p.mass = 0.0, 0.0
+                p.contype, p.conaffinity = 0, C.FLOOR_CONTYPE
 
 
 def build_scene(
