@@ -142,13 +142,14 @@ class SimCfg:
     tile_cache: int = 16
     """Compiled tiles kept (least recently used dropped)."""
     floor_piece: float = 1.5
-    """Longest box colliding whole with the floor height field [m]: a box of the machine that
-    reaches below the wheel axles and is longer than this along the machine (the 5.3 m rear
-    chassis, the rear hood, the front chassis, the bucket floor) collides with the walls
-    whole and with the floor through boxes that fill it, each at most this long. MuJoCo tests
-    every height-field prism under a geom whose top is above the geom's lowest point: on a
-    ramp that is most of those under a long box, however high it stands (mine map tile:
-    RTF 56 -> 75; real drift 106 -> 101). 0: every geom collides with the floor whole."""
+    """Longest box colliding whole with a floor height field (imported tunnels) [m]: a box of
+    the machine that reaches below the wheel axles and is longer than this along the machine
+    (the 5.3 m rear chassis, the rear hood, the front chassis, the bucket floor) collides with
+    the walls whole and with the floor through boxes that fill it, each at most this long.
+    MuJoCo tests every height-field prism under a geom whose top is above the geom's lowest
+    point: on a ramp that is most of those under a long box, however high it stands (mine
+    map tile: RTF 56 -> 75; real drift 106 -> 101). 0: every geom collides with the floor
+    whole (earlier versions); planes and boxes as floors always do."""
     static_once: bool = True
     """Place the static geoms (the tunnel's, on the world body) once, when the data is reset,
     instead of in every step's ``mj_kinematics`` (MuJoCo's sleep flag, ``mjENBL_SLEEP``, with

@@ -139,39 +139,44 @@ def test_static_geoms_placed_once_same_trajectory(envs):
 
 
 def test_floor_pieces_fill_the_long_boxes_and_scrape_like_them():
-    """``sim.floor_piece``: the long low boxes collide with the floor through pieces that fill
-    them exactly (massless, floor-only bits) and with the walls whole; a belly lowered onto
-    the floor is a crash with the pieces as with the whole box."""
+    """``sim.floor_piece``: on a height-field floor the long low boxes collide with the floor
+    through pieces that fill them exactly (massless, floor-only bits) and with the walls
+    whole; a belly lowered onto the floor is a crash with the pieces as with the whole box.
+    A plane floor keeps the whole boxes."""
     from lhd_mujoco.config import SimCfg
     from lhd_mujoco.machine.scene import ContactClassifier, Pose, build_scene
 
-    whole = build_scene(None, Pose(0.0, 0.0), sim=SimCfg(floor_piece=0))
-    cut = build_scene(None, Pose(0.0, 0.0), sim=SimCfg(floor_piece=1.5))
+    flat = build_scene(None, Pose(0.0, 0.0))
+    assert not any(C.FLOOR_PIECE_SUFFIX in flat.geom(g).name for g in range(flat.ngeom))
+    envs = {
+        key: LhdTunnelEnv(scenario="intersection", sim={"tiles": False, "floor_piece": piece})
+        for key, piece in (("whole", 0.0), ("cut", 1.5))
+    }
+    whole, cut = envs["whole"].model, envs["cut"].model
+    assert SimCfg().floor_piece == 1.5
     np.testing.assert_array_equal(whole.body_mass, cut.body_mass)
     box = cut.geom("rear_chassis").id
-    pieces = [
-        g
-        for g in range(cut.ngeom)
-        if cut.geom(g).name.startswith("rear_chassis" + C.FLOOR_PIECE_SUFFIX)
-    ]
+    prefix = "rear_chassis" + C.FLOOR_PIECE_SUFFIX
+    pieces = [g for g in range(cut.ngeom) if cut.geom(g).name.startswith(prefix)]
     assert len(pieces) == 4
     assert cut.geom_conaffinity[box] == C.LHD_CONAFFINITY  # walls only
     for g in pieces:
         assert (cut.geom_contype[g], cut.geom_conaffinity[g]) == (0, C.FLOOR_CONTYPE)
         np.testing.assert_allclose(cut.geom_size[g, 1:], cut.geom_size[box, 1:])
-    np.testing.assert_allclose(
-        sum(2 * cut.geom_size[g, 0] for g in pieces), 2 * cut.geom_size[box, 0]
-    )
+    length = sum(2 * cut.geom_size[g, 0] for g in pieces)
+    np.testing.assert_allclose(length, 2 * cut.geom_size[box, 0])
     lo = min(cut.geom_pos[g, 0] - cut.geom_size[g, 0] for g in pieces)
     assert abs(lo - (cut.geom_pos[box, 0] - cut.geom_size[box, 0])) < 1e-9
     for tyre in C.TYRE_GEOMS:  # the tyres still drive on it
         assert cut.geom_conaffinity[cut.geom(tyre).id] & C.FLOOR_CONTYPE
     crashed = {}
-    for key, m in (("whole", whole), ("cut", cut)):
-        d = mujoco.MjData(m)
-        d.qpos[2] -= 0.6  # the belly 0.45 m above the ground goes 0.15 m into the floor
+    for key, env in envs.items():
+        env.reset(seed=0)
+        m, d = env.model, env.data
+        d.qpos[2] -= 0.6  # the belly, 0.45 m above the ground, 0.15 m into the floor
         mujoco.mj_forward(m, d)
         names = {m.geom(int(g)).name for g in d.contact.geom[: d.ncon].ravel()}
         assert any(n.startswith("rear_chassis") for n in names), (key, names)
         crashed[key] = ContactClassifier(m).crashed(d)
+        env.close()
     assert crashed == {"whole": True, "cut": True}

@@ -85,7 +85,6 @@ def test_every_name_python_uses_exists(flat_model: mujoco.MjModel) -> None:
 def test_visual_and_collision_classes_are_separate(flat_model: mujoco.MjModel) -> None:
     m = flat_model
     lhd_bodies = {m.body(n).id for n in C.LHD_BODIES}
-    names = {m.geom(g).name for g in range(m.ngeom)}
     n_vis = n_col = 0
     for g in range(m.ngeom):
         if m.geom_bodyid[g] not in lhd_bodies:
@@ -94,25 +93,14 @@ def test_visual_and_collision_classes_are_separate(flat_model: mujoco.MjModel) -
         if name.endswith("_vis"):
             n_vis += 1
             assert (m.geom_contype[g], m.geom_conaffinity[g], m.geom_group[g]) == (0, 0, 2), name
-        elif C.FLOOR_PIECE_SUFFIX in name:
-            # a long box's floor pieces (SimCfg.floor_piece): the floor only
-            assert m.geom_group[g] == 3, name
-            assert (m.geom_contype[g], m.geom_conaffinity[g]) == (0, C.FLOOR_CONTYPE), name
         else:
             n_col += 1
             assert m.geom_group[g] == 3, name
-            assert m.geom_contype[g] == C.LHD_CONTYPE, name
-            assert m.geom_conaffinity[g] in (C.LHD_CONAFFINITY, C.LHD_CONAFFINITY | C.FLOOR_CONTYPE)
-            if m.geom_conaffinity[g] == C.LHD_CONAFFINITY:  # the walls only: pieces take the floor
-                assert f"{name}{C.FLOOR_PIECE_SUFFIX}0" in names, name
+            assert (m.geom_contype[g], m.geom_conaffinity[g]) == (C.LHD_CONTYPE, C.LHD_CONAFFINITY)
     assert n_vis > 20 and n_col > 15
-    # vehicle geoms never collide with each other, only with the tunnel: every one with the
-    # walls, with the floor through the FLOOR bit (or their pieces)
+    # vehicle geoms never collide with each other, only with the tunnel
     assert (C.LHD_CONTYPE & C.LHD_CONAFFINITY) == 0
     assert (C.LHD_CONTYPE & C.TUNNEL_CONAFFINITY) and (C.TUNNEL_CONTYPE & C.LHD_CONAFFINITY)
-    assert C.FLOOR_CONTYPE & (C.LHD_CONAFFINITY | C.FLOOR_CONTYPE)
-    assert not (C.FLOOR_CONTYPE & C.LHD_CONAFFINITY) and not (C.LHD_CONTYPE & C.FLOOR_CONAFFINITY)
-    assert not (C.FLOOR_CONTYPE & C.TUNNEL_CONAFFINITY) and not (C.TUNNEL_CONTYPE & 0)
 
 
 def test_default_dimensions_are_a_14t_class_loader(flat_model: mujoco.MjModel) -> None:

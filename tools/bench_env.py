@@ -8,7 +8,9 @@ wrapper, and the share of wall time spent outside ``mj_step`` (target: under 20 
 ``--rtf-table``: the wall-follower's real-time factor in the box T-junction, the synthetic
 intersection, the real drift and (``--mine-map``) the mine map, with the full model and with
 tiles (``SimCfg.tiles``), timed in the same run after a warm-up episode (tiles compiled);
-``--tiles 'tile_size=3 tile_margin=8'`` (repeatable) adds tiled columns with other settings,
+``--tiles 'tile_size=3 tile_margin=8'`` (repeatable) adds tiled columns with other settings
+(``tiles=false`` in one makes it a full-model column: ``tiles=false static_once=false
+floor_piece=0`` is the full model with the earlier physics settings),
 ``--drift-dir`` / ``--mine-dir`` rows for other imports (folders under meshes/).
 
 Each decision holds its action for 1 s of simulated time (the paper's step). Policies are
@@ -176,7 +178,7 @@ def rtf_table(
                 scenario=scen,
                 follower_action=True,
                 terminate_on_crash=False,
-                sim={**(sim or {}), "tiles": sim is not None},
+                sim={"tiles": sim is not None, **(sim or {})},
                 **extra,
             )
             follower_rtf(env, decisions)

@@ -105,16 +105,19 @@ def scene_spec(
 
 
 def _floor_pieces(spec: mujoco.MjSpec, tspec: mujoco.MjSpec, piece: float) -> None:
-    """Floor contact through pieces (``SimCfg.floor_piece``): the floor geoms of ``tspec`` get
-    the FLOOR bits. Boxes that reach below the wheel axles (the machine at rest on level
-    ground) and are longer than ``piece`` along the machine collide with the walls whole and
-    with the floor through ``n`` boxes that fill them exactly, side by side along the body's
-    x axis (same contact parameters, no mass); every other collision geom collides with both
-    as before. MuJoCo tests every height-field prism under a geom whose top is above the
-    geom's lowest point: on a ramp, most of those under a long box however high it stands."""
-    for g in tspec.geoms:
-        if g.name.startswith(C.TUNNEL_FLOOR_PREFIX):
-            g.contype, g.conaffinity = C.FLOOR_CONTYPE, C.FLOOR_CONAFFINITY
+    """Floor contact through pieces (``SimCfg.floor_piece``), where the floor is a height
+    field (imported tunnels): the floor geoms of ``tspec`` get the FLOOR bits. Boxes that
+    reach below the wheel axles (the machine at rest on level ground) and are longer than
+    ``piece`` along the machine collide with the walls whole and with the floor through
+    ``n`` boxes that fill them exactly, side by side along the body's x axis (same contact
+    parameters, no mass); every other collision geom collides with both as before. MuJoCo
+    tests every height-field prism under a geom whose top is above the geom's lowest point:
+    on a ramp, most of those under a long box however high it stands."""
+    floors = [g for g in tspec.geoms if g.name.startswith(C.TUNNEL_FLOOR_PREFIX)]
+    if not any(g.type == mujoco.mjtGeom.mjGEOM_HFIELD for g in floors):
+        return  # planes and boxes: one test a geom, pieces would only add pairs
+    for g in floors:
+        g.contype, g.conaffinity = C.FLOOR_CONTYPE, C.FLOOR_CONAFFINITY
     # the lowest point of every geom above the ground, the machine at rest on level ground
     model = spec.compile()
     data = mujoco.MjData(model)
