@@ -104,28 +104,31 @@ def _imported_scenario(folders, along, s0: float) -> dict | None:
     }
 
 
-def follower_rtf(env, decisions: int, seed: int = 0) -> tuple[float, float]:
+def follower_rtf(
+    env, decisions: int, seed: int = 0, clock=time.perf_counter
+) -> tuple[float, float]:
     """Simulated seconds per wall second of the wall-follower driving (crashes do not end it),
-    and the share of the wall time spent casting the radar (at the control rate)."""
+    and the share of the wall time spent casting the radar (at the control rate). ``clock``:
+    ``time.process_time`` counts this process's CPU time instead (``--cpu-time``)."""
     radar, cast = env.radar, env.radar.cast
     spent = [0.0]
 
     def timed(m, d):
-        t = time.perf_counter()
+        t = clock()
         out = cast(m, d)
-        spent[0] += time.perf_counter() - t
+        spent[0] += clock() - t
         return out
 
     env.reset(seed=seed)
     radar.cast = timed
     try:
-        t0 = time.perf_counter()
+        t0 = clock()
         sim0 = env.data.time
         for _ in range(decisions):
             _, _, term, trunc, _ = env.step(env.follow_action)
             if term or trunc:
                 break
-        wall = time.perf_counter() - t0
+        wall = clock() - t0
     finally:
         del radar.cast
     return (env.data.time - sim0) / wall, spent[0] / wall
@@ -140,8 +143,10 @@ def rtf_table(
     variants: list[dict] | None = None,
     box: bool = True,
     machine: str | None = None,
+    clock=time.perf_counter,
 ) -> None:
-    """``variants``: SimCfg overrides, a tiled column each (default: one, the defaults)."""
+    """``variants``: SimCfg overrides, a tiled column each (default: one, the defaults);
+    ``clock``: see :func:`follower_rtf`."""
     variants = variants or [{}]
     rows = []
     if box:
@@ -160,7 +165,8 @@ def rtf_table(
     print(
         f"wall-follower, 1 s decisions, {decisions} decisions, best of {repeats} after a "
         f"warm-up episode (the range of the {repeats} in brackets); crashes do not end the run; "
-        f"machine {machine or 'default'}"
+        f"machine {machine or 'default'}; "
+        f"{'CPU time of this process' if clock is time.process_time else 'wall time'}"
     )
     for i, v in enumerate(variants):
         print(f"  tiles {i}: {v or 'SimCfg defaults'}")
@@ -182,7 +188,7 @@ def rtf_table(
                 **extra,
             )
             follower_rtf(env, decisions)
-            runs = [follower_rtf(env, decisions) for _ in range(repeats)]
+            runs = [follower_rtf(env, decisions, clock=clock) for _ in range(repeats)]
             rtf, radar = max(runs)
             spread = f"{min(r for r, _ in runs):.0f}-{rtf:.0f}"
             models = env.tiles.compiled() if env.tiles is not None else [env.model]
@@ -219,6 +225,12 @@ def main() -> None:
         "column with the defaults)",
     )
     parser.add_argument("--machine", help="--rtf-table: a machine preset (default lhd_14t)")
+    parser.add_argument(
+        "--cpu-time",
+        action="store_true",
+        help="--rtf-table: simulated seconds per second of this process's CPU time (less "
+        "sensitive to other jobs on the cores than wall time)",
+    )
     args = parser.parse_args()
     if args.rtf_table:
         from lhd_mujoco.config import parse_override
@@ -238,6 +250,7 @@ def main() -> None:
             variants,
             not args.no_box,
             args.machine,
+            time.process_time if args.cpu_time else time.perf_counter,
         )
         return
     t0 = time.perf_counter()
