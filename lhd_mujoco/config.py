@@ -150,6 +150,10 @@ class SimCfg:
     point: on a ramp that is most of those under a long box, however high it stands (mine
     map tile: RTF 56 -> 75; real drift 106 -> 101). 0: every geom collides with the floor
     whole (earlier versions); planes and boxes as floors always do."""
+    tight_bvh: bool = True
+    """Shrink the world body's bounding boxes of the mesh geoms (the wall hulls) to their
+    vertices after compiling (``machine.scene.tighten_static_bvh``): the same contacts, fewer
+    midphase node tests (real drift tile 40.0 -> 38.6 us a step, mine map 50.3 -> 44.5)."""
     static_once: bool = True
     """Place the static geoms (the tunnel's, on the world body) once, when the data is reset,
     instead of in every step's ``mj_kinematics`` (MuJoCo's sleep flag, ``mjENBL_SLEEP``, with

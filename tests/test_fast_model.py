@@ -180,3 +180,35 @@ def test_floor_pieces_fill_the_long_boxes_and_scrape_like_them():
         crashed[key] = ContactClassifier(m).crashed(d)
         env.close()
     assert crashed == {"whole": True, "cut": True}
+
+
+def test_tight_static_bvh_holds_the_hulls_and_changes_nothing(envs):
+    """``sim.tight_bvh``: every leaf box of the world body holds its mesh's vertices, every
+    box lies within MuJoCo's own, and the route is driven to the bit as with MuJoCo's boxes."""
+    loose = LhdTunnelEnv(
+        scenario="intersection",
+        follower_action=True,
+        terminate_on_crash=False,
+        sim={"tiles": True, "tile_size": 8.0, "tight_bvh": False},
+    )
+    a, ca = drive(loose)
+    b, cb = drive(envs[True])
+    assert ca == cb
+    np.testing.assert_array_equal(a, b)
+    m, mo = envs[True].model, loose.model
+    if m.ngeom != mo.ngeom:  # the two ended in different tiles: compare the same one
+        m = envs[True].tiles.tile(loose._tile_key)[0]
+    adr, num = m.body_bvhadr[0], m.body_bvhnum[0]
+    new, old = m.bvh_aabb[adr : adr + num], mo.bvh_aabb[adr : adr + num]
+    assert np.all(new[:, 3:] <= old[:, 3:] + 2e-6) and (new[:, 3:] < old[:, 3:] - 1e-3).any()
+    data = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, data)
+    for i in range(adr, adr + num):
+        g = m.bvh_nodeid[i]
+        if g < 0 or m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH:
+            continue
+        k = m.geom_dataid[g]
+        v = m.mesh_vert[m.mesh_vertadr[k] : m.mesh_vertadr[k] + m.mesh_vertnum[k]]
+        w = v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
+        assert np.all(np.abs(w - m.bvh_aabb[i, :3]) <= m.bvh_aabb[i, 3:] + 1e-9)
+    loose.close()

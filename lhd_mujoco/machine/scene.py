@@ -165,7 +165,55 @@ def build_scene(
 ) -> mujoco.MjModel:
     """Compile the LHD standing at ``pose`` in ``tunnel`` (a flat floor when ``None``);
     ``keep_walls`` as in :func:`scene_spec`."""
-    return scene_spec(tunnel, pose, lhd, radar, sim, keep_walls).compile()
+    model = scene_spec(tunnel, pose, lhd, radar, sim, keep_walls).compile()
+    if (sim or SimCfg()).tight_bvh:
+        tighten_static_bvh(model)
+    return model
+
+
+def tighten_static_bvh(model: mujoco.MjModel) -> None:
+    """Shrink the world body's bounding-volume hierarchy to the mesh geoms' own vertices
+    (``SimCfg.tight_bvh``): MuJoCo's leaf box of a mesh geom is its box in the mesh's
+    principal-axes frame turned into the world frame (median 2.5 times the volume of the
+    vertices' box for the wall hulls), and every node above holds its children. Tighter boxes
+    only prune more node pairs in the midphase and the radar's rays: every box still holds its
+    geoms (their convex hulls are of those vertices), so the contacts are the same."""
+    adr, num = int(model.body_bvhadr[0]), int(model.body_bvhnum[0])
+    if num <= 0:
+        return
+    aabb = model.bvh_aabb[adr : adr + num]
+    lo, hi = aabb[:, :3] - aabb[:, 3:], aabb[:, :3] + aabb[:, 3:]
+    geom = model.bvh_nodeid[adr : adr + num]
+    leaf = np.flatnonzero(geom >= 0)
+    leaf = leaf[model.geom_type[geom[leaf]] == mujoco.mjtGeom.mjGEOM_MESH]
+    if len(leaf):
+        g = geom[leaf]
+        mesh = model.geom_dataid[g]
+        start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        owner = np.repeat(np.arange(len(g)), count)
+        first = np.cumsum(count) - count
+        vert = model.mesh_vert[np.repeat(start - first, count) + np.arange(count.sum())]
+        q = model.geom_quat[g]
+        w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        rot = np.stack(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            ]
+        ).transpose(2, 0, 1)
+        world = np.einsum("nij,nj->ni", rot[owner], vert.astype(float)) + model.geom_pos[g][owner]
+        pad = 1e-6  # [m] rounding
+        lo[leaf] = np.minimum.reduceat(world, first) - pad
+        hi[leaf] = np.maximum.reduceat(world, first) + pad
+    depth = model.bvh_depth[adr : adr + num]
+    child = model.bvh_child[adr : adr + num]
+    for level in range(int(depth.max()) - 1, -1, -1):
+        inner = np.flatnonzero((depth == level) & (geom < 0))
+        c1, c2 = child[inner, 0], child[inner, 1]
+        lo[inner] = np.minimum(lo[c1], lo[c2])
+        hi[inner] = np.maximum(hi[c1], hi[c2])
+    model.bvh_aabb[adr : adr + num] = np.hstack([(lo + hi) / 2, (hi - lo) / 2])
 
 
 def _tunnel_subset(tunnel: str | Path, keep: set[str]) -> mujoco.MjSpec:
