@@ -112,3 +112,103 @@ def test_tile_holds_every_hull_within_reach(envs):
             dy = np.maximum(0.0, np.maximum(b[:, 1] - xy[1], xy[1] - b[:, 3]))
             near = {tiles.names[i] for i in np.flatnonzero(np.hypot(dx, dy) <= reach)}
             assert near <= kept
+
+
+def test_static_geoms_placed_once_same_trajectory(envs):
+    """``sim.static_once`` (MuJoCo's sleep flag: the world body's geoms placed by mj_resetData,
+    not every step) drives the same route to the bit, in the tiled and the full model, and
+    leaves the wall hulls where MuJoCo's default places them."""
+    for tiles in (False, True):
+        every = LhdTunnelEnv(
+            scenario="intersection",
+            follower_action=True,
+            terminate_on_crash=False,
+            sim={"tiles": tiles, "tile_size": 8.0, "static_once": False},
+        )
+        assert not every.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+        assert envs[tiles].model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+        a, ca = drive(every)
+        b, cb = drive(envs[tiles])
+        assert ca == cb
+        np.testing.assert_array_equal(a, b)
+        static = envs[tiles].model.geom_bodyid == 0
+        np.testing.assert_array_equal(
+            every.data.geom_xpos[static], envs[tiles].data.geom_xpos[static]
+        )
+        every.close()
+
+
+def test_floor_pieces_fill_the_long_boxes_and_scrape_like_them():
+    """``sim.floor_piece``: on a height-field floor the long low boxes collide with the floor
+    through pieces that fill them exactly (massless, floor-only bits) and with the walls
+    whole; a belly lowered onto the floor is a crash with the pieces as with the whole box.
+    A plane floor keeps the whole boxes."""
+    from lhd_mujoco.config import SimCfg
+    from lhd_mujoco.machine.scene import ContactClassifier, Pose, build_scene
+
+    flat = build_scene(None, Pose(0.0, 0.0))
+    assert not any(C.FLOOR_PIECE_SUFFIX in flat.geom(g).name for g in range(flat.ngeom))
+    envs = {
+        key: LhdTunnelEnv(scenario="intersection", sim={"tiles": False, "floor_piece": piece})
+        for key, piece in (("whole", 0.0), ("cut", 1.5))
+    }
+    whole, cut = envs["whole"].model, envs["cut"].model
+    assert SimCfg().floor_piece == 1.5
+    np.testing.assert_array_equal(whole.body_mass, cut.body_mass)
+    box = cut.geom("rear_chassis").id
+    prefix = "rear_chassis" + C.FLOOR_PIECE_SUFFIX
+    pieces = [g for g in range(cut.ngeom) if cut.geom(g).name.startswith(prefix)]
+    assert len(pieces) == 4
+    assert cut.geom_conaffinity[box] == C.LHD_CONAFFINITY  # walls only
+    for g in pieces:
+        assert (cut.geom_contype[g], cut.geom_conaffinity[g]) == (0, C.FLOOR_CONTYPE)
+        np.testing.assert_allclose(cut.geom_size[g, 1:], cut.geom_size[box, 1:])
+    length = sum(2 * cut.geom_size[g, 0] for g in pieces)
+    np.testing.assert_allclose(length, 2 * cut.geom_size[box, 0])
+    lo = min(cut.geom_pos[g, 0] - cut.geom_size[g, 0] for g in pieces)
+    assert abs(lo - (cut.geom_pos[box, 0] - cut.geom_size[box, 0])) < 1e-9
+    for tyre in C.TYRE_GEOMS:  # the tyres still drive on it
+        assert cut.geom_conaffinity[cut.geom(tyre).id] & C.FLOOR_CONTYPE
+    crashed = {}
+    for key, env in envs.items():
+        env.reset(seed=0)
+        m, d = env.model, env.data
+        d.qpos[2] -= 0.6  # the belly, 0.45 m above the ground, 0.15 m into the floor
+        mujoco.mj_forward(m, d)
+        names = {m.geom(int(g)).name for g in d.contact.geom[: d.ncon].ravel()}
+        assert any(n.startswith("rear_chassis") for n in names), (key, names)
+        crashed[key] = ContactClassifier(m).crashed(d)
+        env.close()
+    assert crashed == {"whole": True, "cut": True}
+
+
+def test_tight_static_bvh_holds_the_hulls_and_changes_nothing(envs):
+    """``sim.tight_bvh``: every leaf box of the world body holds its mesh's vertices, every
+    box lies within MuJoCo's own, and the route is driven to the bit as with MuJoCo's boxes."""
+    loose = LhdTunnelEnv(
+        scenario="intersection",
+        follower_action=True,
+        terminate_on_crash=False,
+        sim={"tiles": True, "tile_size": 8.0, "tight_bvh": False},
+    )
+    a, ca = drive(loose)
+    b, cb = drive(envs[True])
+    assert ca == cb
+    np.testing.assert_array_equal(a, b)
+    m, mo = envs[True].model, loose.model
+    if m.ngeom != mo.ngeom:  # the two ended in different tiles: compare the same one
+        m = envs[True].tiles.tile(loose._tile_key)[0]
+    adr, num = m.body_bvhadr[0], m.body_bvhnum[0]
+    new, old = m.bvh_aabb[adr : adr + num], mo.bvh_aabb[adr : adr + num]
+    assert np.all(new[:, 3:] <= old[:, 3:] + 2e-6) and (new[:, 3:] < old[:, 3:] - 1e-3).any()
+    data = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, data)
+    for i in range(adr, adr + num):
+        g = m.bvh_nodeid[i]
+        if g < 0 or m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH:
+            continue
+        k = m.geom_dataid[g]
+        v = m.mesh_vert[m.mesh_vertadr[k] : m.mesh_vertadr[k] + m.mesh_vertnum[k]]
+        w = v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
+        assert np.all(np.abs(w - m.bvh_aabb[i, :3]) <= m.bvh_aabb[i, 3:] + 1e-9)
+    loose.close()

@@ -80,6 +80,12 @@ def scene_spec(
     spec = lhd_spec(lhd)
     spec.modelname = "lhd_scene"
     spec.option.timestep = sim.timestep
+    if sim.static_once:
+        # MuJoCo skips the geoms of static bodies in mj_kinematics when sleeping is enabled
+        # (mj_resetData places them); the machine's tree must then never sleep, so the
+        # dynamics are MuJoCo's default ones (bit-identical, tests/test_fast_model.py).
+        spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        spec.body(C.REAR_FRAME).sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
     configure_radar(spec, radar, sensors=sim.radar_sensors)
     _add_world_dressing(spec)
     frame = spec.worldbody.add_frame()
@@ -89,11 +95,64 @@ def scene_spec(
         tspec = tunnel_spec(tunnel)
         if keep_walls is not None:
             _drop_walls(tspec, set(keep_walls))
+    if sim.floor_piece > 0:
+        _floor_pieces(spec, tspec, sim.floor_piece)
     spec.attach(tspec, frame=frame, prefix=TUNNEL_NAMESPACE)
     root = spec.body(C.REAR_FRAME)
     root.pos = [pose.x, pose.y, pose.z + lhd.wheel_radius]
     root.quat = [math.cos(pose.yaw / 2), 0.0, 0.0, math.sin(pose.yaw / 2)]
     return spec
+
+
+def _floor_pieces(spec: mujoco.MjSpec, tspec: mujoco.MjSpec, piece: float) -> None:
+    """Floor contact through pieces (``SimCfg.floor_piece``), where the floor is a height
+    field (imported tunnels): the floor geoms of ``tspec`` get the FLOOR bits. Boxes that
+    reach below the wheel axles (the machine at rest on level ground) and are longer than
+    ``piece`` along the machine collide with the walls whole and with the floor through
+    ``n`` boxes that fill them exactly, side by side along the body's x axis (same contact
+    parameters, no mass); every other collision geom collides with both as before. MuJoCo
+    tests every height-field prism under a geom whose top is above the geom's lowest point:
+    on a ramp, most of those under a long box however high it stands."""
+    floors = [g for g in tspec.geoms if g.name.startswith(C.TUNNEL_FLOOR_PREFIX)]
+    if not any(g.type == mujoco.mjtGeom.mjGEOM_HFIELD for g in floors):
+        return  # planes and boxes: one test a geom, pieces would only add pairs
+    for g in floors:
+        g.contype, g.conaffinity = C.FLOOR_CONTYPE, C.FLOOR_CONAFFINITY
+    # the lowest point of every geom above the ground, the machine at rest on level ground
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    tyres = [model.geom(t).id for t in C.TYRE_GEOMS]
+    axle = float(model.geom_size[tyres[0], 0])
+    ground = min(data.geom_xpos[t, 2] - model.geom_size[t, 0] for t in tyres)
+    for name in C.LHD_BODIES:
+        body = spec.body(name)
+        for g in list(body.geoms):
+            if not (g.contype & C.LHD_CONTYPE):
+                continue
+            gid = model.geom(g.name).id
+            zrow = data.geom_xmat[gid].reshape(3, 3)[2]
+            low = data.geom_xpos[gid, 2] + zrow @ model.geom_aabb[gid, :3]
+            low -= np.abs(zrow) @ model.geom_aabb[gid, 3:] + ground
+            n = math.ceil(2.0 * g.size[0] / piece - 1e-9)
+            is_box = g.type == mujoco.mjtGeom.mjGEOM_BOX
+            straight = np.allclose(g.quat, [1.0, 0.0, 0.0, 0.0])
+            if not is_box or n <= 1 or not straight or low >= axle:
+                g.conaffinity |= C.FLOOR_CONTYPE
+                continue
+            half = [g.size[0] / n, g.size[1], g.size[2]]
+            for i in range(n):
+                p = body.add_geom()
+                for attr in (
+                    "type", "condim", "priority", "friction", "solref", "solimp", "adhesion",
+                    "margin", "gap", "group", "rgba",
+                ):  # fmt: skip
+                    setattr(p, attr, getattr(g, attr))
+                p.name = f"{g.name}{C.FLOOR_PIECE_SUFFIX}{i}"
+                p.size = half
+                p.pos = [g.pos[0] - g.size[0] + (2 * i + 1) * half[0], g.pos[1], g.pos[2]]
+                p.density, p.mass = 0.0, 0.0
+                p.contype, p.conaffinity = 0, C.FLOOR_CONTYPE
 
 
 def build_scene(
@@ -106,7 +165,55 @@ def build_scene(
 ) -> mujoco.MjModel:
     """Compile the LHD standing at ``pose`` in ``tunnel`` (a flat floor when ``None``);
     ``keep_walls`` as in :func:`scene_spec`."""
-    return scene_spec(tunnel, pose, lhd, radar, sim, keep_walls).compile()
+    model = scene_spec(tunnel, pose, lhd, radar, sim, keep_walls).compile()
+    if (sim or SimCfg()).tight_bvh:
+        tighten_static_bvh(model)
+    return model
+
+
+def tighten_static_bvh(model: mujoco.MjModel) -> None:
+    """Shrink the world body's bounding-volume hierarchy to the mesh geoms' own vertices
+    (``SimCfg.tight_bvh``): MuJoCo's leaf box of a mesh geom is its box in the mesh's
+    principal-axes frame turned into the world frame (median 2.5 times the volume of the
+    vertices' box for the wall hulls), and every node above holds its children. Tighter boxes
+    only prune more node pairs in the midphase and the radar's rays: every box still holds its
+    geoms (their convex hulls are of those vertices), so the contacts are the same."""
+    adr, num = int(model.body_bvhadr[0]), int(model.body_bvhnum[0])
+    if num <= 0:
+        return
+    aabb = model.bvh_aabb[adr : adr + num]
+    lo, hi = aabb[:, :3] - aabb[:, 3:], aabb[:, :3] + aabb[:, 3:]
+    geom = model.bvh_nodeid[adr : adr + num]
+    leaf = np.flatnonzero(geom >= 0)
+    leaf = leaf[model.geom_type[geom[leaf]] == mujoco.mjtGeom.mjGEOM_MESH]
+    if len(leaf):
+        g = geom[leaf]
+        mesh = model.geom_dataid[g]
+        start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        owner = np.repeat(np.arange(len(g)), count)
+        first = np.cumsum(count) - count
+        vert = model.mesh_vert[np.repeat(start - first, count) + np.arange(count.sum())]
+        q = model.geom_quat[g]
+        w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        rot = np.stack(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            ]
+        ).transpose(2, 0, 1)
+        world = np.einsum("nij,nj->ni", rot[owner], vert.astype(float)) + model.geom_pos[g][owner]
+        pad = 1e-6  # [m] rounding
+        lo[leaf] = np.minimum.reduceat(world, first) - pad
+        hi[leaf] = np.maximum.reduceat(world, first) + pad
+    depth = model.bvh_depth[adr : adr + num]
+    child = model.bvh_child[adr : adr + num]
+    for level in range(int(depth.max()) - 1, -1, -1):
+        inner = np.flatnonzero((depth == level) & (geom < 0))
+        c1, c2 = child[inner, 0], child[inner, 1]
+        lo[inner] = np.minimum(lo[c1], lo[c2])
+        hi[inner] = np.maximum(hi[c1], hi[c2])
+    model.bvh_aabb[adr : adr + num] = np.hstack([(lo + hi) / 2, (hi - lo) / 2])
 
 
 def _tunnel_subset(tunnel: str | Path, keep: set[str]) -> mujoco.MjSpec:
