@@ -79,8 +79,10 @@ def test_a_route_of_another_tunnel_or_other_observations_is_refused(route_dir) -
 def test_route_task_tells_the_turn_at_the_next_junction(route_dir) -> None:
     """``tcb_route``: at the hand-over the states hold the route's turn at the junction ahead
     (the angle between the drifts in and out, from the route graph's node positions: left
-    positive, about 0 straight on) and the distance to it along the route; once the machine
-    is 5 m past the junction, no turn is left."""
+    positive, about 0 straight on), the exit drift's heading relative to the machine (the
+    same, as it still heads along its drift) and the distance to the junction along the
+    route; once the machine is 5 m past the junction, no turn is left and the heading is the
+    route's at the goal."""
     import math
 
     from lhd_mujoco.tunnel.topology import RouteGraph
@@ -92,6 +94,7 @@ def test_route_task_tells_the_turn_at_the_next_junction(route_dir) -> None:
     mix = env.unwrapped
     names = inner(env).observation_names()
     i_turn, i_ahead = names.index("next_turn"), names.index("distance_to_junction")
+    i_exit = names.index("exit_heading")
     folder = inner(env).scenario.tunnel
     g = RouteGraph.load(Path(folder).parent / "route.json")
     kinds = {"left": 0, "right": 0, "straight": 0}
@@ -103,6 +106,8 @@ def test_route_task_tells_the_turn_at_the_next_junction(route_dir) -> None:
         h_in, h_out = math.atan2(*(j - a)[::-1]), math.atan2(*(b - j)[::-1])
         expected = math.remainder(h_out - h_in, math.tau)
         assert obs[i_turn] == pytest.approx(expected, abs=math.radians(12))
+        # the machine still heads along the drift it came by: all of the turn is to come
+        assert obs[i_exit] == pytest.approx(expected, abs=math.radians(15))
         s_j = lhd.scenario.junctions_along_route()[0]
         s_now = lhd.scenario.route.project(lhd.front_axle())
         assert obs[i_ahead] == pytest.approx(max(s_j - s_now, 0.0), abs=1e-4)
@@ -114,4 +119,8 @@ def test_route_task_tells_the_turn_at_the_next_junction(route_dir) -> None:
                 break
         else:
             assert obs[i_turn] == 0.0 and obs[i_ahead] == 0.0
+            route = lhd.scenario.route
+            heading = lhd.handles.front_heading(lhd.data)
+            to_goal = math.remainder(route.heading_at(route.length) - heading, math.tau)
+            assert obs[i_exit] == pytest.approx(to_goal, abs=1e-4)
     assert kinds == {"left": 4, "right": 4, "straight": 4}  # cycle: each route once

@@ -7,8 +7,9 @@ environment never branches on the set's name.
   [v, γ, D_l, D_r, D_f], or [v, γ, D_l, D_r, D_m, D_f] when the scenario has a mid point;
 * ``tcb_hold``: the ``tcb`` actions and hold (drive on at the TCB speed, γ unchanged), the
   ``tcb`` states (beside the paper, for hand-overs before the junction);
-* ``tcb_route``: the ``tcb_hold`` actions; the ``tcb`` states (no mid point) and the route's
-  turn at the next junction [rad] and the distance to it [m] (one policy for any route);
+* ``tcb_route``: the ``tcb_hold`` actions; the ``tcb`` states (no mid point), the route's
+  turn at the next junction [rad], the heading of its exit drift relative to the machine's
+  [rad] and the distance to the junction [m] (one policy for any route);
 * ``rich``: forward, backward, left, right, hold; states [v, γ, D_l, D_r, D_front, D_f,
   heading error and distance to the next route node, (D_m)] then every radar ray as a share of
   its detection range (1 = nothing);
@@ -27,6 +28,7 @@ from typing import TYPE_CHECKING, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from lhd_mujoco.envs.scenario import TURN_SPAN
 from lhd_mujoco.machine.drive import Action, DriveCommand
 
 if TYPE_CHECKING:  # typing only: the environment imports this module
@@ -82,6 +84,7 @@ class Task:
             "d_front": cfg.radar.front_range,
             "heading_to_next_node": math.pi,
             "next_turn": math.pi / 2,
+            "exit_heading": math.pi / 2,
         }
         names = self.observation_names()
         scale = [typical.get(n, 1.0 if n.startswith("radar_") else 20.0) for n in names]
@@ -97,7 +100,7 @@ class Task:
                 lo.append(-vmax), hi.append(vmax)
             elif name == "articulation":
                 lo.append(-gmax), hi.append(gmax)
-            elif name in ("heading_to_next_node", "next_turn"):
+            elif name in ("heading_to_next_node", "next_turn", "exit_heading"):
                 lo.append(-math.pi), hi.append(math.pi)
             elif name.startswith("radar_"):
                 lo.append(0.0), hi.append(1.0)
@@ -164,28 +167,36 @@ class TcbHoldTask(TcbTask):
 
 class TcbRouteTask(TcbHoldTask):
     """Beyond the paper: one policy for any route. The ``tcb_hold`` actions; the ``tcb``
-    states (without a mid point) and what a real LHD gets from dispatch about its route: the
-    turn it takes at the next junction [rad, positive left; 0 straight on or none left] and
-    how far along the route that junction lies [m, 0 once reached]
-    (``LhdTunnelEnv.next_junction``)."""
+    states (without a mid point) and what a loader gets from dispatch about its route and
+    knows of its own heading: the turn the route takes at the next junction [rad, positive
+    left; 0 straight on], the heading of the drift the route leaves that junction by relative
+    to the front frame's (how much of the turn is still to come) [rad], and how far along the
+    route the junction lies [m, 0 once reached]. With no junction left: no turn, the heading
+    of the route at the goal, 0 (``LhdTunnelEnv.next_junction``)."""
 
     name = "tcb_route"
 
     def observation_names(self) -> list[str]:
         names = ["speed", "articulation", "d_left", "d_right", "distance_to_goal"]
-        return [*names, "next_turn", "distance_to_junction"]
+        return [*names, "next_turn", "exit_heading", "distance_to_junction"]
 
     def observation(self) -> list[float]:
         env = self.env
         h, d, r = env.handles, env.data, env.reading
-        turn, ahead = 0.0, 0.0
-        nxt = env.next_junction()
-        if nxt is not None:
-            s_j, deg = nxt
-            turn = math.radians(deg)
-            ahead = max(s_j - env.scenario.route.project(env.front_axle()), 0.0)
+        route = env.scenario.route
+        turn, ahead, exit_heading = 0.0, 0.0, 0.0
+        if route is not None:
+            s_now = route.project(env.front_axle())
+            s_exit = route.length
+            nxt = env.next_junction()
+            if nxt is not None:
+                s_j, deg = nxt
+                turn, ahead = math.radians(deg), max(s_j - s_now, 0.0)
+                s_exit = min(s_j + TURN_SPAN, route.length)
+            exit_heading = math.remainder(route.heading_at(s_exit) - h.front_heading(d), math.tau)
         goal = env.distance_to(env.scenario.goal)
-        return [h.wheel_speed(d), h.articulation(d), r.d_left, r.d_right, goal, turn, ahead]
+        obs = [h.wheel_speed(d), h.articulation(d), r.d_left, r.d_right, goal]
+        return [*obs, turn, exit_heading, ahead]
 
 
 class RichTask(Task):
