@@ -136,6 +136,23 @@ def test_route_handover_is_the_papers_at_the_first_junction_and_early_at_the_sec
     assert route.lhd.reading.opening_on("radar_left")
 
 
+def test_route_configs_differ_from_the_paper_row_only_in_the_handover_and_learner() -> None:
+    """``tcb_dqn_network_route``: the paper row's environment and learner but the hand-over
+    (and its rays); ``..._stable``: that with the stable preset and the squared loss."""
+    paper, route = load_experiment("tcb_dqn_network"), load_experiment(EXP_ROUTE)
+    stable = load_experiment(f"{EXP_ROUTE}_stable")
+    assert route.dqn == paper.dqn and stable.env == route.env
+    assert route.env.follower.handover == "route" and route.env.radar.lookahead_range == 6.0
+    same = dataclasses.replace(
+        route.env,
+        follower=paper.env.follower,
+        radar=dataclasses.replace(route.env.radar, lookahead_range=0.0, lookahead_angle=30.0),
+    )
+    assert same == paper.env
+    assert stable.dqn.loss == "mse" and stable.dqn.double and stable.dqn.memory == 20000
+    assert stable.dqn.epsilon_decay == paper.dqn.epsilon_decay == 3000
+
+
 def test_handover_config_is_checked() -> None:
     with pytest.raises(ValueError, match="lookahead_range"):
         make_config(follower={"handover": "lookahead"})
