@@ -212,6 +212,33 @@ def test_wall_follower_drives_the_real_drift_to_the_junction() -> None:
     assert len(speeds) <= 10 and max(speeds[3:]) == pytest.approx(6 / 3.6, abs=0.08)
 
 
+#: The layered front radar the ``centre`` follower drives the whole main drift with.
+VOLUME_FRONT = {"front_rays": 33, "front_layers": (0.2, 0.45, 0.9)}
+
+
+def _follow(
+    scenario: object, resolved: object, steering: str, radar: dict, min_travel: float = 0.0
+) -> str:
+    """Drive the wall-follower (3-t class) until the episode ends or it touches: ``goal``
+    (reached, after more than ``min_travel`` m), ``crash`` or ``short``."""
+    env = LhdTunnelEnv(
+        scenario=scenario,
+        resolved=resolved,
+        lhd=preset("lhd_3t"),
+        follower_action=True,
+        follower={"steering": steering},
+        radar=radar,
+    )
+    env.reset(seed=0)
+    start, terminated, truncated = env.front_axle()[:2].copy(), False, False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(env.follow_action)
+        if info["crashed"]:
+            return "crash"
+    far = np.linalg.norm(env.front_axle()[:2] - start) > min_travel
+    return "goal" if info["is_success"] and far else "short"
+
+
 @real_drift
 def test_centre_steering_drives_the_main_drift_east_of_junction_1() -> None:
     """The 3-t class with the follower's ``centre`` steering drives the main drift from
@@ -235,48 +262,9 @@ def test_centre_steering_drives_the_main_drift_east_of_junction_1() -> None:
         )
         resolved = resolve_scenario(cfg)
         for steering, seen in outcomes.items():
-            env = LhdTunnelEnv(
-                scenario=cfg,
-                resolved=resolved,
-                lhd=preset("lhd_3t"),
-                follower_action=True,
-                follower={"steering": steering},
-            )
-            env.reset(seed=0)
-            start, terminated, truncated = env.front_axle()[:2].copy(), False, False
-            while not (terminated or truncated):
-                _, _, terminated, truncated, info = env.step(env.follow_action)
-                if info["crashed"]:
-                    break
-            far = np.linalg.norm(env.front_axle()[:2] - start) > 35.0
-            seen.append(
-                "crash" if info["crashed"] else "goal" if info["is_success"] and far else "short"
-            )
+            seen.append(_follow(cfg, resolved, steering, {}, min_travel=35.0))
     assert outcomes["centre"] == ["goal"] * 7, outcomes
     assert "crash" in outcomes["paper"], outcomes
-
-
-#: The layered front radar the ``centre`` follower drives the whole main drift with.
-VOLUME_FRONT = {"front_rays": 33, "front_layers": (0.2, 0.45, 0.9)}
-
-
-def _follow(scenario: object, resolved: object, steering: str, radar: dict) -> str:
-    """Drive the wall-follower (3-t class) until the episode ends or it touches."""
-    env = LhdTunnelEnv(
-        scenario=scenario,
-        resolved=resolved,
-        lhd=preset("lhd_3t"),
-        follower_action=True,
-        follower={"steering": steering},
-        radar=radar,
-    )
-    env.reset(seed=0)
-    terminated = truncated = False
-    while not (terminated or truncated):
-        _, _, terminated, truncated, info = env.step(env.follow_action)
-        if info["crashed"]:
-            return "crash"
-    return "goal" if info["is_success"] else "short"
 
 
 @real_drift
