@@ -150,9 +150,7 @@ class RadarReading:
     @property
     def opening_ahead(self) -> bool:
         """A forward-looking side ray sees no wall within its reach (needs look-ahead rays)."""
-        if self.lookahead is None:
-            raise ValueError("this reading has no look-ahead rays (RadarCfg.lookahead_range = 0)")
-        return bool(np.isnan(self.lookahead).any())
+        return self.opening_on(C.RADAR_LEFT) or self.opening_on(C.RADAR_RIGHT)
 
     def opening_on(self, side: str) -> bool:
         """The forward-looking ray on ``side`` (``C.RADAR_LEFT`` or ``C.RADAR_RIGHT``) sees no
