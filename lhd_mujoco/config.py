@@ -160,6 +160,15 @@ class SimCfg:
     """Shrink the world body's bounding boxes of the mesh geoms (the wall hulls) to their
     vertices after compiling (``machine.scene.tighten_static_bvh``): the same contacts, fewer
     midphase node tests (real drift tile 40.0 -> 38.6 us a step, mine map 50.3 -> 44.5)."""
+    tyre_planes: bool = True
+    """Where the floor is a height field (imported tunnels): a tyre collides with a plane of
+    its own, fitted to the floor under it before every crash-check chunk, wherever the floor
+    there is flat to ``tyre_plane_tolerance``, and with the height field elsewhere
+    (``lhd_mujoco.machine.tyre_planes``; only the environment moves the planes, everything
+    else that steps a scene keeps the height field). False: always the height field."""
+    tyre_plane_tolerance: float = 0.02
+    """Largest distance of a height-field vertex under a tyre's reach from its fitted plane
+    for the tyre to use the plane [m]."""
     static_once: bool = True
     """Place the static geoms (the tunnel's, on the world body) once, when the data is reset,
     instead of in every step's ``mj_kinematics`` (MuJoCo's sleep flag, ``mjENBL_SLEEP``, with

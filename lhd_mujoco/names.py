@@ -79,6 +79,11 @@ TUNNEL_CONTYPE, TUNNEL_CONAFFINITY = 1, 2
 #: boxes' floor pieces (``<box><FLOOR_PIECE_SUFFIX><i>``, contype 0) only that bit.
 FLOOR_CONTYPE, FLOOR_CONAFFINITY = 4, 0
 FLOOR_PIECE_SUFFIX = "_floorpiece"
+#: ``SimCfg.tyre_planes``: tyre ``i``'s plane (a mocap body ``<TYRE_PLANE_PREFIX><i>`` of the
+#: tunnel with the floor geom ``floor_<TYRE_PLANE_PREFIX><i>``) has contype
+#: ``TYRE_PLANE_CONTYPE << i``.
+TYRE_PLANE_PREFIX = "tyre_plane_"
+TYRE_PLANE_CONTYPE = 8
 
 # --- tunnel conventions (procedural and imported tunnels alike) -----------------------------
 #: Collision geoms of the rock around the open space (convex hulls or boxes), invisible to rays.

@@ -76,8 +76,9 @@ def wall_boxes(tunnel: TunnelSource) -> tuple[list[str], np.ndarray]:
 
 def machine_reach(model: mujoco.MjModel, data: mujoco.MjData, root_body: int) -> float:
     """How far any machine geom reaches from the root body's origin in the plan view [m]
-    (after ``mj_kinematics``); the tunnel's geoms are on the world body and do not count."""
-    lhd = model.geom_bodyid > 0
+    (after ``mj_kinematics``); the tunnel's geoms (on the world body and its mocap bodies) do
+    not count."""
+    lhd = model.body_rootid[model.geom_bodyid] == model.body_rootid[root_body]
     d = np.linalg.norm(data.geom_xpos[lhd, :2] - data.xpos[root_body, :2], axis=1)
     return float((d + model.geom_rbound[lhd]).max())
 

@@ -46,6 +46,7 @@ from lhd_mujoco.machine.drive import Drive
 from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state
 from lhd_mujoco.machine.radar import Radar, RadarReading
 from lhd_mujoco.machine.scene import ContactClassifier, StartClearance, build_scene
+from lhd_mujoco.machine.tyre_planes import TyrePlanes
 
 #: Physics time the machine is left to settle on its tyres at reset [s].
 SETTLE_TIME = 0.2
@@ -125,6 +126,7 @@ class LhdTunnelEnv(gym.Env):
         self.tiles: TileSet | None = None
         self._tile_key: tuple[int, int] | None = None
         self._classifiers: dict[tuple[int, int] | None, ContactClassifier] = {}
+        self._planes_of: dict[tuple[int, int] | None, TyrePlanes] = {}
         if use_tiles and render_mode != "human":
             sim = cfg.sim
             if sim.tile_margin <= 0:  # from the machine's reach
@@ -145,6 +147,7 @@ class LhdTunnelEnv(gym.Env):
         self.handles = LhdHandles(self.model, cfg.lhd)
         self.radar = Radar(self.model, cfg.radar)
         self.contacts = self._classifier(self.model)
+        self.planes = self._tyre_planes(self.model)
         if self.tiles is not None:
             mujoco.mj_kinematics(self.model, self.data)
             self.tiles.check_reach(
@@ -273,6 +276,7 @@ class LhdTunnelEnv(gym.Env):
                 "--machine NAME` lists where along the route the machine stands clear"
             )
         m, d = self.model, self.data
+        self.planes.update(m, d, SETTLE_TIME)
         mujoco.mj_step(m, d, nstep=round(SETTLE_TIME / m.opt.timestep))
         self._follow_tiles()
         self.start_xy = self.front_axle()
@@ -306,6 +310,7 @@ class LhdTunnelEnv(gym.Env):
             left = seg.steps
             while left > 0 and not stop:
                 n = min(left, self._chunk)
+                self.planes.update(m, d, n * m.opt.timestep)
                 mujoco.mj_step(m, d, nstep=n)
                 left -= n
                 if self._viewer is not None:
@@ -381,6 +386,8 @@ class LhdTunnelEnv(gym.Env):
         mujoco.mj_resetData(m, d)
         d.qpos[adr : adr + 7] = qpos
         reset_actuator_state(m, d)
+        mujoco.mj_kinematics(m, d)
+        self.planes.update(m, d, 0.0)
         mujoco.mj_forward(m, d)
         return self.start_clearance()
 
@@ -391,12 +398,28 @@ class LhdTunnelEnv(gym.Env):
             self._classifiers[key] = ContactClassifier(model)
         return self._classifiers[key]
 
+    def _tyre_planes(self, model: mujoco.MjModel) -> TyrePlanes:
+        """Tile ``model``'s tyre planes (one table of the floor's planes for every tile)."""
+        key, cfg = self._tile_key, self.cfg
+        if key not in self._planes_of:
+            if not cfg.sim.tyre_planes:
+                self._planes_of[key] = TyrePlanes(model, 0.0, 0.0, inactive=True)
+            else:
+                # half as fast again as the top speed, between two updates (one chunk)
+                travel = 1.5 * cfg.lhd.max_speed * cfg.crash_check_dt
+                shared = next(iter(self._planes_of.values()), None)
+                self._planes_of[key] = TyrePlanes(
+                    model, cfg.sim.tyre_plane_tolerance, travel, shared and shared.table
+                )
+        return self._planes_of[key]
+
     def _enter_tile(self, key: tuple[int, int]) -> None:
         """Make tile ``key``'s model and data the current ones (the state is not moved)."""
         assert self.tiles is not None
         model, data = self.tiles.tile(key)
         self._tile_key, self.model, self.data = key, model, data
         self.contacts = self._classifier(model)
+        self.planes = self._tyre_planes(model)
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -18,6 +18,7 @@ from lhd_mujoco import names as C
 from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg
 from lhd_mujoco.machine.lhd import lhd_spec
 from lhd_mujoco.machine.radar import configure_radar
+from lhd_mujoco.machine.tyre_planes import add_tyre_planes
 from lhd_mujoco.tunnel.procedural import ProceduralTunnel
 
 #: Name prefix of every tunnel element inside a composed scene.
@@ -95,8 +96,9 @@ def scene_spec(
         tspec = tunnel_spec(tunnel)
         if keep_walls is not None:
             _drop_walls(tspec, set(keep_walls))
-    if sim.floor_piece > 0:
-        _floor_pieces(spec, tspec, sim.floor_piece)
+    if (sim.floor_piece > 0 or sim.tyre_planes) and _floor_pieces(spec, tspec, sim.floor_piece):
+        if sim.tyre_planes:
+            add_tyre_planes(spec, tspec)
     spec.attach(tspec, frame=frame, prefix=TUNNEL_NAMESPACE)
     root = spec.body(C.REAR_FRAME)
     root.pos = [pose.x, pose.y, pose.z + lhd.wheel_radius]
@@ -104,9 +106,10 @@ def scene_spec(
     return spec
 
 
-def _floor_pieces(spec: mujoco.MjSpec, tspec: mujoco.MjSpec, piece: float) -> None:
+def _floor_pieces(spec: mujoco.MjSpec, tspec: mujoco.MjSpec, piece: float) -> bool:
     """Floor contact through pieces (``SimCfg.floor_piece``), where the floor is a height
-    field (imported tunnels): the floor geoms of ``tspec`` get the FLOOR bits. Boxes that
+    field (imported tunnels; returns whether it is): the floor geoms of ``tspec`` get the
+    FLOOR bits (``piece`` 0: and nothing else changes). Boxes that
     reach below the wheel axles (the machine at rest on level ground) and are longer than
     ``piece`` along the machine collide with the walls whole and with the floor through
     ``n`` boxes that fill them exactly, side by side along the body's x axis (same contact
@@ -115,7 +118,7 @@ def _floor_pieces(spec: mujoco.MjSpec, tspec: mujoco.MjSpec, piece: float) -> No
     on a ramp, most of those under a long box however high it stands."""
     floors = [g for g in tspec.geoms if g.name.startswith(C.TUNNEL_FLOOR_PREFIX)]
     if not any(g.type == mujoco.mjtGeom.mjGEOM_HFIELD for g in floors):
-        return  # planes and boxes: one test a geom, pieces would only add pairs
+        return False  # planes and boxes: one test a geom, pieces would only add pairs
     for g in floors:
         g.contype, g.conaffinity = C.FLOOR_CONTYPE, C.FLOOR_CONAFFINITY
     # the lowest point of every geom above the ground, the machine at rest on level ground
@@ -134,7 +137,7 @@ def _floor_pieces(spec: mujoco.MjSpec, tspec: mujoco.MjSpec, piece: float) -> No
             zrow = data.geom_xmat[gid].reshape(3, 3)[2]
             low = data.geom_xpos[gid, 2] + zrow @ model.geom_aabb[gid, :3]
             low -= np.abs(zrow) @ model.geom_aabb[gid, 3:] + ground
-            n = math.ceil(2.0 * g.size[0] / piece - 1e-9)
+            n = math.ceil(2.0 * g.size[0] / piece - 1e-9) if piece > 0 else 1
             is_box = g.type == mujoco.mjtGeom.mjGEOM_BOX
             straight = np.allclose(g.quat, [1.0, 0.0, 0.0, 0.0])
             if not is_box or n <= 1 or not straight or low >= axle:
@@ -153,6 +156,7 @@ def _floor_pieces(spec: mujoco.MjSpec, tspec: mujoco.MjSpec, piece: float) -> No
                 p.pos = [g.pos[0] - g.size[0] + (2 * i + 1) * half[0], g.pos[1], g.pos[2]]
                 p.density, p.mass = 0.0, 0.0
                 p.contype, p.conaffinity = 0, C.FLOOR_CONTYPE
+    return True
 
 
 def build_scene(
@@ -355,13 +359,12 @@ class StartClearance:
 
 def vehicle_tunnel_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[Contact]:
     """The crash contacts now: vehicle-tunnel contacts other than tyres on the floor."""
-    mask = ContactClassifier(model).crash_mask(data)
+    classifier = ContactClassifier(model)
     out = []
-    for i in np.flatnonzero(mask):
+    for i in np.flatnonzero(classifier.crash_mask(data)):
         con = data.contact[i]
         g1, g2 = int(con.geom[0]), int(con.geom[1])
-        classifier_lhd = model.geom_bodyid[g1] != 0
-        lhd_g, tun_g = (g1, g2) if classifier_lhd else (g2, g1)
+        lhd_g, tun_g = (g1, g2) if classifier.is_lhd[g1] else (g2, g1)
         out.append(
             Contact(
                 lhd_geom=model.geom(lhd_g).name,
