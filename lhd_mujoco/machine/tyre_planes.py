@@ -198,17 +198,17 @@ class TyrePlanes:
         if not self.active:
             return
         t, (x0, y0), (dx, dy), (nrow, ncol) = self.table, self.origin, self.spacing, self.shape
-        vx, vy = data.qvel[self.root_qvel : self.root_qvel + 2]
+        vx, vy = data.qvel[self.root_qvel : self.root_qvel + 2].tolist()
         slow = math.hypot(vx, vy) * horizon <= self.travel
         r, ahead = self.radius, 0.5 * horizon
-        xpos, mocap_pos, mocap_quat = data.geom_xpos, data.mocap_pos, data.mocap_quat
+        mocap_pos, mocap_quat = data.mocap_pos, data.mocap_quat
         conaffinity = model.geom_conaffinity
-        for k, tyre in enumerate(self.tyres):  # scalar code: four tyres, a few lookups
-            x, y = xpos[tyre, 0], xpos[tyre, 1]
-            col, row = round((x - x0) / dx), round((y - y0) / dy)
+        centres = data.geom_xpos[self.tyres, :2].tolist()
+        for k, (tyre, (x, y)) in enumerate(zip(self.tyres, centres, strict=True)):
+            col, row = round((x - x0) / dx), round((y - y0) / dy)  # scalar code: 4 tyres
             on = slow and 0 <= col < ncol and 0 <= row < nrow
             if on:  # the contact point: below the centre along the floor's normal, half-way
-                b, c = t.slope[row, col]
+                b, c = t.slope[row, col].tolist()
                 n = r / math.sqrt(1.0 + b * b + c * c)
                 col = round((x + n * b + ahead * vx - x0) / dx)
                 row = round((y + n * c + ahead * vy - y0) / dy)
