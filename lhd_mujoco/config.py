@@ -398,8 +398,8 @@ class WallFollowerCfg:
     route_min_turn: float = 100.0
     """``route`` hand-over: the smallest turn of the route at a junction [deg] (its heading 8 m
     after the junction against 8 m before) for which the look-ahead ray hands over. Measured on
-    the network (docs/results.md): the paper's hand-over leaves its 90-degree first junction
-    passable and learnable, not its 120-degree second one."""
+    the network (docs/beyond_the_paper.md): the paper's hand-over leaves its 90-degree first
+    junction passable and learnable, not its 120-degree second one."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -93,3 +93,28 @@ def test_a_killed_study_reuses_finished_runs_and_resumes_the_interrupted(tmp_pat
         mine, theirs = (Run(tmp_path / d / spec.name) for d in ("study", "ref"))
         assert strip(mine.rows()) == strip(theirs.rows())
         assert mine.logs.read_bytes() == theirs.logs.read_bytes()
+
+
+def test_network_study_quick_mode_writes_its_report(tmp_path) -> None:
+    """``lhd experiment network --quick``: one seed of a few episodes of
+    ``tcb_dqn_network_dispatch``, its report, figure and JSON written aside and moved into
+    place; run again, the finished run is reused (the same numbers)."""
+    import json
+
+    from lhd_mujoco.cli.experiment import network_main
+
+    out = tmp_path / "docs"
+    path = network_main(out, quick=True, jobs=1, ray_address=None, log=lambda *_: None)
+    text = path.read_text()
+    assert path.name == "network_dispatch.md" and "| seed | 1st intersection" in text
+    assert "lhd experiment network --quick" in text and "Versions:" in text
+    data = json.loads((out / "network_dispatch.json").read_text())
+    (seed,) = data["seeds"]
+    assert seed["episodes"] == 4 and len(data["junctions_m"]) == 2
+    assert set(seed["greedy"]) == {"goal", "crash", "return"}
+    assert (out / "figures" / "network_dispatch.png").stat().st_size > 5000
+    assert not list(tmp_path.glob(".docs.tmp*"))
+    logs: list[str] = []
+    network_main(out, quick=True, jobs=1, ray_address=None, log=logs.append)
+    assert any("cached" in line for line in logs)
+    assert json.loads((out / "network_dispatch.json").read_text()) == data

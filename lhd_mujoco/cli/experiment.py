@@ -1,5 +1,6 @@
 """``lhd experiment paper``: run the paper's studies (``lhd_mujoco.studies.paper``) and write
-their report (``lhd_mujoco.studies.paper_report``)."""
+their report (``lhd_mujoco.studies.paper_report``); ``lhd experiment network``: the seeds of
+TCB-DQN told its route on the network (``lhd_mujoco.studies.network``)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from lhd_mujoco import paths
+from lhd_mujoco.studies import network
 from lhd_mujoco.studies.paper import Plan, plan_runs, run_all
 from lhd_mujoco.studies.paper_report import write_report
+
+#: ``lhd experiment network``: the paper's budget on the network, and quick mode's.
+NETWORK_EPISODES, NETWORK_QUICK_EPISODES = 2000, 4
 
 
 def main(
@@ -34,6 +39,59 @@ def main(
     results = run_all(specs, runs_dir, jobs, ray_address, log)
     for spec, result in zip(specs, results, strict=True):
         result["spec"] = spec
+    return _write_aside(
+        out_dir,
+        lambda tmp: write_report(
+            plan,
+            results,
+            tmp,
+            runtime=time.perf_counter() - t0,
+            quick=quick,
+            command=_command("paper", quick, ray_address, seeds),
+            where=where,
+        ),
+        log,
+    )
+
+
+def network_main(
+    out_dir: Path,
+    quick: bool,
+    jobs: int | None,
+    ray_address: str | None,
+    seeds: int = 5,
+    log: Callable[[str], None] = print,
+) -> Path:
+    """Run the network seeds and write ``out_dir/network_dispatch.md`` (returns its path)."""
+    t0 = time.perf_counter()
+    seeds = 1 if quick else seeds
+    specs = network.plan_runs(seeds, NETWORK_QUICK_EPISODES if quick else NETWORK_EPISODES)
+    runs_dir = out_dir.parent / f"{out_dir.name}-runs" if quick else paths.RUNS_DIR / "network"
+    jobs = jobs or os.cpu_count() or 1
+    where = f"on Ray at {ray_address}" if ray_address else f"{jobs} local processes at a time"
+    log(f"lhd experiment network: {len(specs)} runs, {where}")
+    log(f"  runs: {runs_dir}")
+    results = run_all(specs, runs_dir, jobs, ray_address, log)
+    for spec, result in zip(specs, results, strict=True):
+        result["spec"] = spec
+    return _write_aside(
+        out_dir,
+        lambda tmp: network.write_report(
+            results,
+            tmp,
+            runtime=time.perf_counter() - t0,
+            command=_command("network", quick, ray_address, seeds),
+            where=where,
+            quick=quick,
+            log=log,
+        ),
+        log,
+    )
+
+
+def _write_aside(out_dir: Path, write: Callable[[Path], Path], log: Callable[[str], None]) -> Path:
+    """Write a report into a copy of ``out_dir`` and move the copy into place (nothing
+    half-written); returns the report's path there."""
     tmp = out_dir.with_name(f".{out_dir.name}.tmp")
     if tmp.exists():
         shutil.rmtree(tmp)
@@ -41,15 +99,7 @@ def main(
         shutil.copytree(out_dir, tmp)
     else:
         tmp.mkdir(parents=True)
-    report = write_report(
-        plan,
-        results,
-        tmp,
-        runtime=time.perf_counter() - t0,
-        quick=quick,
-        command=_command(quick, jobs, ray_address, seeds),
-        where=where,
-    )
+    report = write(tmp)
     if out_dir.exists():
         shutil.rmtree(out_dir)
     os.replace(tmp, out_dir)
@@ -57,8 +107,8 @@ def main(
     return out_dir / report.name
 
 
-def _command(quick: bool, jobs: int, ray: str | None, seeds: int) -> str:
-    cmd = "tools/run lhd experiment paper"
+def _command(which: str, quick: bool, ray: str | None, seeds: int) -> str:
+    cmd = f"tools/run lhd experiment {which}"
     if quick:
         cmd += " --quick"
     if seeds != 5 and not quick:

@@ -184,17 +184,21 @@ def _drive(args: argparse.Namespace) -> int:
 
 def _experiment(args: argparse.Namespace) -> int:
     from lhd_mujoco.cli.experiment import main as paper
+    from lhd_mujoco.cli.experiment import network_main
     from lhd_mujoco.recording.runs import RunLockedError
 
-    if args.which != "paper":
-        return _fail("experiment", f"unknown experiment {args.which!r} (paper)")
+    studies = {"paper": paper, "network": network_main}
+    if args.which not in studies:
+        return _fail("experiment", f"unknown experiment {args.which!r} ({', '.join(studies)})")
     out = (
         Path(args.out)
         if args.out
-        else (paths.RUNS_DIR / "paper-quick" if args.quick else paths.REPO_DIR / "docs")
+        else (paths.RUNS_DIR / f"{args.which}-quick" if args.quick else paths.REPO_DIR / "docs")
     )
     try:
-        paper(out, quick=args.quick, jobs=args.jobs, ray_address=args.ray, seeds=args.seeds)
+        studies[args.which](
+            out, quick=args.quick, jobs=args.jobs, ray_address=args.ray, seeds=args.seeds
+        )
     except (ValueError, FileNotFoundError, RunLockedError) as e:
         return _fail("experiment", str(e))
     except OSError as e:
@@ -317,8 +321,12 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--eval", action="store_true", help="with --mujoco: an evaluation episode")
     rp.set_defaults(func=_replay)
 
-    ex = sub.add_parser("experiment", help="reproduce the paper's experiments (docs/results.md)")
-    ex.add_argument("which", choices=["paper"])
+    ex = sub.add_parser(
+        "experiment",
+        help="reproduce the paper's experiments (paper: docs/results.md) or TCB-DQN told its "
+        "route on the network (network: docs/network_dispatch.md)",
+    )
+    ex.add_argument("which", choices=["paper", "network"])
     ex.add_argument("--quick", action="store_true", help="one seed, a few episodes")
     ex.add_argument("--seeds", type=int, default=5)
     ex.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
@@ -327,7 +335,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="run on a Ray cluster: auto, ray://HOST:PORT or local (pip install -e .[test,ray])",
     )
-    ex.add_argument("--out", help="report folder (default docs/, or runs/paper-quick with --quick)")
+    ex.add_argument(
+        "--out", help="report folder (default docs/, or runs/<which>-quick with --quick)"
+    )
     ex.set_defaults(func=_experiment)
 
     dr = sub.add_parser("drive", help="drive the LHD with the keyboard in the MuJoCo viewer")

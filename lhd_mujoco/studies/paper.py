@@ -134,11 +134,12 @@ def plan_runs(plan: Plan) -> list[RunSpec]:
 
 
 def _same_training(a, b) -> bool:
-    """Whether two experiments train identically (checkpoints and recording aside)."""
+    """Whether two experiments train identically (their names, checkpoints and recording
+    aside)."""
 
     def strip(c):
         return dataclasses.replace(
-            c, checkpoint_every=0, record="none", record_every=1, rerun_url=""
+            c, name="", checkpoint_every=0, record="none", record_every=1, rerun_url=""
         )
 
     return strip(a) == strip(b)

@@ -200,6 +200,12 @@ def write_report(
 
     for section in (_hidden_layer_sweep, _turning, _robustness):
         section(add, plan, results, rows_of, figs, out, plt)
+    add(
+        "Beside and beyond the paper (hand-overs in time, the stable learner preset, one policy "
+        "for many routes): [beyond_the_paper.md](beyond_the_paper.md); TCB-DQN told its route on "
+        "the network, `tools/run lhd experiment network`: "
+        "[network_dispatch.md](network_dispatch.md).\n"
+    )
     out.mkdir(parents=True, exist_ok=True)
     path = out / "results.md"
     tmp = out / ".results.md.tmp"
