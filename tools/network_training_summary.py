@@ -3,9 +3,10 @@
 
 An intersection counts as passed when the episode's furthest front-axle distance along the
 route (the ``progress`` column) is 5 m beyond it (``lhd_mujoco.studies.network``, the rule of
-the network tables in ``docs/beyond_the_paper.md``). For each run folder it prints the episodes run, the first episode passing each
-intersection, the passes of intersection 1 and 2 per 200 episodes, the first goal, the goals in
-all and in the last 50 episodes; with ``--json`` it also writes them there.
+the network tables in ``docs/beyond_the_paper.md``). For each run folder it prints the episodes
+run, the first episode passing each intersection, the passes of intersection 1 and 2 per 200
+episodes, the first goal, the goals in all and in the last 50 episodes; with ``--json`` it also
+writes them there.
 
     .venv/bin/python tools/network_training_summary.py runs/route_s0 runs/route_s1 \\
         [--json docs/route_training.json]

@@ -125,9 +125,10 @@ class TileSet:
 
     def inside(self, key: tuple[int, int], xy: np.ndarray) -> bool:
         """Whether ``xy`` is within the hysteresis of cell ``key``."""
-        lo = np.array(key, dtype=float) * self.size - self.hysteresis
-        hi = lo + self.size + 2 * self.hysteresis
-        return bool(lo[0] <= xy[0] <= hi[0] and lo[1] <= xy[1] <= hi[1])
+        x, y = float(xy[0]), float(xy[1])  # scalar code: called every crash-check chunk
+        lo_x, lo_y = key[0] * self.size - self.hysteresis, key[1] * self.size - self.hysteresis
+        span = self.size + 2 * self.hysteresis
+        return lo_x <= x <= lo_x + span and lo_y <= y <= lo_y + span
 
     def walls(self, key: tuple[int, int]) -> list[str]:
         """The wall geoms the machine can reach from cell ``key``: those whose plan bounding

@@ -292,7 +292,12 @@ class LhdTunnelEnv(gym.Env):
         self, action: int | np.ndarray
     ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Hold ``action`` for one decision (``control_dt``)."""
-        if not self.action_space.contains(action):
+        space = self.action_space
+        if isinstance(space, gym.spaces.Discrete) and isinstance(action, int | np.integer):
+            valid = int(space.start) <= int(action) < int(space.start + space.n)  # fast path
+        else:
+            valid = space.contains(action)
+        if not valid:
             raise ValueError(f"action {action!r} is not in {self.action_space}")
         following = self.follow_action is not None and int(action) == self.follow_action
         if following:
@@ -519,4 +524,4 @@ def _action_value(action: int | np.ndarray) -> int | list[float]:
 
 
 def _warning_count(d: mujoco.MjData) -> int:
-    return int(sum(d.warning[i].number for i in range(len(d.warning))))
+    return int(d.warning.number.sum())

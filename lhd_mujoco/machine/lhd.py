@@ -307,4 +307,5 @@ class LhdHandles:
         return float(vel[3:] @ fwd)
 
     def state_is_finite(self, data: mujoco.MjData) -> bool:
-        return bool(np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
+        # a NaN or an infinity anywhere makes the sum one (inf - inf is NaN)
+        return math.isfinite(float(data.qpos.sum()) + float(data.qvel.sum()))
