@@ -57,6 +57,20 @@ def test_gym_make_and_spaces() -> None:
     assert rich.observation_space.shape[0] == 8 + rich.radar.n_rays
 
 
+def test_an_action_outside_the_space_is_refused() -> None:
+    """A discrete action out of range (as a Python int, a NumPy integer, a float) is an error
+    naming the space; the ends of the range are actions."""
+    env = make()
+    env.reset(seed=0)
+    n = env.action_space.n
+    for bad in (n, -1, np.int64(n), 0.5):
+        with pytest.raises(ValueError, match=r"is not in Discrete"):
+            env.step(bad)
+    for good in (0, np.int64(n - 1)):
+        env.step(good)
+    env.close()
+
+
 def test_tcb_hold_drives_on_with_the_articulation_as_it_is() -> None:
     env = make(action_set="tcb_hold")
     assert env.action_names() == ["decrease", "increase", "hold"]
