@@ -404,18 +404,16 @@ class LhdTunnelEnv(gym.Env):
         return self._classifiers[key]
 
     def _tyre_planes(self, model: mujoco.MjModel) -> TyrePlanes:
-        """Tile ``model``'s tyre planes (one table of the floor's planes for every tile)."""
+        """Tile ``model``'s tyre planes (one table of the floor's planes for every tile;
+        inactive where the scene has none: ``sim.tyre_planes`` off, or no height field)."""
         key, cfg = self._tile_key, self.cfg
         if key not in self._planes_of:
-            if not cfg.sim.tyre_planes:
-                self._planes_of[key] = TyrePlanes(model, 0.0, 0.0, inactive=True)
-            else:
-                # half as fast again as the top speed, between two updates (one chunk)
-                travel = 1.5 * cfg.lhd.max_speed * cfg.crash_check_dt
-                shared = next(iter(self._planes_of.values()), None)
-                self._planes_of[key] = TyrePlanes(
-                    model, cfg.sim.tyre_plane_tolerance, travel, shared and shared.table
-                )
+            # half as fast again as the top speed, between two updates (one chunk)
+            travel = 1.5 * cfg.lhd.max_speed * cfg.crash_check_dt
+            shared = next(iter(self._planes_of.values()), None)
+            self._planes_of[key] = TyrePlanes(
+                model, cfg.sim.tyre_plane_tolerance, travel, shared and shared.table
+            )
         return self._planes_of[key]
 
     def _enter_tile(self, key: tuple[int, int]) -> None:

@@ -134,9 +134,7 @@ class TyrePlanes:
 
     ``travel`` [m]: the farthest the machine moves between two updates; an update that
     finds the machine faster than that leaves every tyre on the height field. ``table``: a
-    :class:`PlaneTable` of another scene with the same floor (tiles), to share.
-    ``inactive``: never switch the tyres (the scene's planes stay unused below the
-    tunnel)."""
+    :class:`PlaneTable` of another scene with the same floor (tiles), to share."""
 
     def __init__(
         self,
@@ -144,7 +142,6 @@ class TyrePlanes:
         tolerance: float,
         travel: float,
         table: PlaneTable | None = None,
-        inactive: bool = False,
     ) -> None:
         self.tolerance, self.travel = float(tolerance), float(travel)
         self.active = False
@@ -161,7 +158,7 @@ class TyrePlanes:
         named = {model.body(b).name: b for b in range(model.nbody)}
         ends = [f"{C.TYRE_PLANE_PREFIX}{i}" for i in range(len(C.TYRE_GEOMS))]
         bodies = [next((b for n, b in named.items() if n.endswith(e)), -1) for e in ends]
-        if inactive or len(floors) != 1 or min(bodies) < 0:
+        if len(floors) != 1 or min(bodies) < 0:
             return
         g = floors[0]
         if not np.allclose(model.geom_quat[g], [1.0, 0.0, 0.0, 0.0]):
