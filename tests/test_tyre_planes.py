@@ -82,7 +82,8 @@ def test_the_planes_are_unused_until_the_environment_places_them():
     """A composed scene on a height field has one plane per tyre, far below the tunnel, and
     tyres that collide with the height field: code that steps a scene without updating the
     planes drives on the height field."""
-    model = build_scene(paths.MESHES_DIR / "intersection", Pose(0.0, 0.0))
+    tunnel = resolve_scenario(scenario_config("intersection")).tunnel  # imported if need be
+    model = build_scene(tunnel, Pose(0.0, 0.0))
     for i, tyre in enumerate(C.TYRE_GEOMS):
         g = model.geom(tyre).id
         plane = model.geom(f"tunnel/{C.TUNNEL_FLOOR_PREFIX}{C.TYRE_PLANE_PREFIX}{i}")
@@ -143,7 +144,6 @@ def test_synthetic_intersection_same_drive_on_planes():
     assert len(planes) >= 3 and not env.contacts.crashed(d)  # (one tyre may rest lightly)
 
 
-DRIFT = paths.MESHES_DIR / "jinchuan_drift_0421" / "tunnel.xml"
 SCAN = paths.SHARED_DATA_DIR / "jinchuan_drift_0421"
 
 

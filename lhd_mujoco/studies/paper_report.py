@@ -203,8 +203,7 @@ def write_report(
     add(
         "Beside and beyond the paper (hand-overs in time, the stable learner preset, one policy "
         "for many routes): [beyond_the_paper.md](beyond_the_paper.md); TCB-DQN told its route on "
-        "the network, `tools/run lhd experiment network`: "
-        "[network_dispatch.md](network_dispatch.md).\n"
+        "the network: `tools/run lhd experiment network` writes `network_dispatch.md`.\n"
     )
     out.mkdir(parents=True, exist_ok=True)
     path = out / "results.md"
