@@ -30,15 +30,7 @@ def main(
     """Run the whole study and write ``out_dir/results.md`` (returns its path)."""
     t0 = time.perf_counter()
     plan = Plan.quick() if quick else Plan.full(seeds)
-    specs = plan_runs(plan)
-    runs_dir = out_dir.parent / f"{out_dir.name}-runs" if quick else paths.RUNS_DIR / "paper"
-    jobs = jobs or os.cpu_count() or 1
-    where = f"on Ray at {ray_address}" if ray_address else f"{jobs} local processes at a time"
-    log(f"lhd experiment paper: {len(specs)} runs ({'quick' if quick else 'full'}), {where}")
-    log(f"  runs: {runs_dir}")
-    results = run_all(specs, runs_dir, jobs, ray_address, log)
-    for spec, result in zip(specs, results, strict=True):
-        result["spec"] = spec
+    results, where = _run("paper", plan_runs(plan), out_dir, quick, jobs, ray_address, log)
     return _write_aside(
         out_dir,
         lambda tmp: write_report(
@@ -66,14 +58,7 @@ def network_main(
     t0 = time.perf_counter()
     seeds = 1 if quick else seeds
     specs = network.plan_runs(seeds, NETWORK_QUICK_EPISODES if quick else NETWORK_EPISODES)
-    runs_dir = out_dir.parent / f"{out_dir.name}-runs" if quick else paths.RUNS_DIR / "network"
-    jobs = jobs or os.cpu_count() or 1
-    where = f"on Ray at {ray_address}" if ray_address else f"{jobs} local processes at a time"
-    log(f"lhd experiment network: {len(specs)} runs, {where}")
-    log(f"  runs: {runs_dir}")
-    results = run_all(specs, runs_dir, jobs, ray_address, log)
-    for spec, result in zip(specs, results, strict=True):
-        result["spec"] = spec
+    results, where = _run("network", specs, out_dir, quick, jobs, ray_address, log)
     return _write_aside(
         out_dir,
         lambda tmp: network.write_report(
@@ -87,6 +72,28 @@ def network_main(
         ),
         log,
     )
+
+
+def _run(
+    which: str,
+    specs: list,
+    out_dir: Path,
+    quick: bool,
+    jobs: int | None,
+    ray_address: str | None,
+    log: Callable[[str], None],
+) -> tuple[list[dict], str]:
+    """Every run of a study (its runs in ``runs/<which>/``, or beside ``out_dir`` in quick
+    mode), each result with its spec; and where they ran, in words."""
+    runs_dir = out_dir.parent / f"{out_dir.name}-runs" if quick else paths.RUNS_DIR / which
+    jobs = jobs or os.cpu_count() or 1
+    where = f"on Ray at {ray_address}" if ray_address else f"{jobs} local processes at a time"
+    log(f"lhd experiment {which}: {len(specs)} runs ({'quick' if quick else 'full'}), {where}")
+    log(f"  runs: {runs_dir}")
+    results = run_all(specs, runs_dir, jobs, ray_address, log)
+    for spec, result in zip(specs, results, strict=True):
+        result["spec"] = spec
+    return results, where
 
 
 def _write_aside(out_dir: Path, write: Callable[[Path], Path], log: Callable[[str], None]) -> Path:
