@@ -146,3 +146,24 @@ def test_without_the_person_and_floating_tests_the_operator_stays() -> None:
     fm = _floor(pts, params)
     assert fm.clutter[part["ring"]].mean() < 0.5
     assert fm.clutter[part["floating"]].mean() < 0.5
+
+
+def test_a_roof_over_an_unscanned_floor_is_no_floor() -> None:
+    """A 30 m drift whose floor was scanned only up to x = 20 (a sparse map's drift end: the
+    scanner saw the roof and the walls beyond, not the floor at a grazing angle), and a patch
+    of six stray points 1.6 m under the floor at x = 10. The floor is carried on at its own height
+    under the roof to the scan's end, and the strays do not pull it down; without the roof
+    test the floor climbs to the roof there."""
+    tube = tube_points(length=30.0)
+    floorless = (tube[:, 0] > 20.0) & (tube[:, 2] < 0.05)
+    sx, sy = np.meshgrid([9.9, 10.05, 10.2], [0.0, 0.15])
+    strays = np.column_stack([sx.ravel(), sy.ravel(), np.full(sx.size, -1.6)])
+    pts = np.concatenate([tube[~floorless], strays])
+    fm = _floor(pts, FloorParams())
+    line = np.column_stack([np.arange(1.0, 29.0, 0.5), np.zeros(56)])
+    assert np.abs(fm.height_at(line)).max() < 0.1
+    iy, ix = fm.raster.index(np.array([[24.0, 0.0], [27.0, 1.0]]))
+    assert fm.domain[iy, ix].all()
+    assert fm.in_footprint(np.array([[26.0, 0.0]])).all()
+    old = _floor(pts, dataclasses.replace(FloorParams(), roof_drop=0.0, shadow_reach=0.0))
+    assert old.height_at(np.array([[27.0, 0.0]]))[0] > 3.0

@@ -24,11 +24,6 @@ MINE_MAP = paths.SHARED_DATA_DIR / "jinchuan_mine_map" / "21_all_25_all.pcd"
 MINE_REF = Path(__file__).parent / "data" / "jinchuan_mine_map_ends.json"
 #: A route-graph edge passes this close [m] to every reference point.
 NEAR = 5.0
-#: Mine-map drift ends the graph stops short of today, with how far [m] it may stay: the
-#: side drift at x 234 is scanned too sparsely near its face for a floor under a roof (its
-#: open columns end about 6 m short), and the 6 m stub of the west cross drift beyond the
-#: upper drift is pruned as a niche (the graph turns the corner 5.6 m from its end).
-KNOWN_SHORT = {"north side drift x234 end": 7.0, "west cross drift north end": 6.5}
 
 
 def _to_polylines(g: RouteGraph, xy) -> float:
@@ -126,11 +121,12 @@ def test_mine_map_every_drift_end_is_an_end_of_the_graph(mine_map):
     ref = json.loads(MINE_REF.read_text())
     g = mine_map.graph
     far = {k: round(_to_polylines(g, p), 1) for k, p in ref["ends"].items()}
-    assert all(d <= KNOWN_SHORT.get(k, NEAR) for k, d in far.items()), far
-    assert sum(d <= NEAR for d in far.values()) >= len(far) - len(KNOWN_SHORT)
-    ends = {k: p for k, p in ref["ends"].items() if k not in KNOWN_SHORT}
-    far = {k: round(_to_node(g, p, "end"), 1) for k, p in ends.items()}
     assert all(d <= NEAR for d in far.values()), far
+    far = {k: round(_to_node(g, p, "end"), 1) for k, p in ref["ends"].items()}
+    assert all(d <= NEAR for d in far.values()), far
+    # and no more ends than drifts and bays: the bays beside the drifts may count as drifts
+    # (``topology.min_branch_length``), nothing else does
+    assert len(ref["ends"]) <= len(g.ends()) <= len(ref["ends"]) + len(ref["bays"])
 
 
 @pytest.mark.slow
@@ -141,13 +137,8 @@ def test_mine_map_junctions_and_drifts_are_on_the_graph(mine_map):
     points = {**ref["junctions"], **ref["mid"]}
     far = {k: round(_to_polylines(g, p), 1) for k, p in points.items()}
     assert all(d <= NEAR for d in far.values()), far
-    # every junction is a node, but the corner where the pruned stub leaves (see KNOWN_SHORT)
-    corners = {"west cross drift / upper drift"}
-    far = {
-        k: round(_to_node(g, p, "junction"), 1)
-        for k, p in ref["junctions"].items()
-        if k not in corners
-    }
+    # every junction is a node
+    far = {k: round(_to_node(g, p, "junction"), 1) for k, p in ref["junctions"].items()}
     assert all(d <= NEAR for d in far.values()), far
     # one network, and it climbs the ramp: the east end lies about 50 m above the west end
     west = g.nearest_node(ref["ends"]["west end"], kind="end")

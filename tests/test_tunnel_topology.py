@@ -150,3 +150,27 @@ def test_drivable_path_rounds_the_junction(tee):
     heading = np.arctan2(np.diff(xy[:, 1]), np.diff(xy[:, 0]))
     turn_rate = np.abs(np.diff(np.unwrap(heading))) / step[1:]
     assert turn_rate.max() < 1 / 7.0 + 0.05  # never tighter than the radius
+
+
+def test_an_overshoot_past_a_corner_is_an_end_a_bay_as_deep_is_not():
+    """An L of 5 m drifts (north, then east at y = 30) whose north drift goes on 3.5 m past
+    the corner, and a bay as deep beside the east drift's straight stretch. The overshoot
+    carries the north drift on (its depth counts from the corner's junction): an end; the
+    bay is measured from the wall of the drift beside it, shallower than
+    ``min_branch_length`` (4 m): no end."""
+    r = Raster((0.0, 0.0), 0.2, (300, 400))
+    x, y = r.centres()
+    gx, gy = np.meshgrid(x, y)
+    north = (np.abs(gx - 40.0) < 2.5) & (gy > 5) & (gy < 36.0)
+    east = (np.abs(gy - 30.0) < 2.5) & (gx > 40) & (gx < 78)
+    bay = (np.abs(gx - 60.0) < 2.5) & (gy > 30) & (gy < 36.0)
+    sk = extract_skeleton(north | east | bay, r, 0.6, 4.0, 3.0, 2.5, 0.5)
+    g = build_graph(
+        sk, lambda xy: np.zeros(len(xy)), lambda p, t: np.full(len(p), 5.0), lambda xy, d: False
+    )
+    (j,) = g.junctions()
+    assert math.hypot(g.nodes[j].xyz[0] - 40.0, g.nodes[j].xyz[1] - 30.0) < 1.0
+    ends = sorted((round(n.xyz[0]), round(n.xyz[1])) for n in g.nodes.values() if n.kind == "end")
+    assert len(ends) == 3
+    assert [(ex, ey) for ex, ey in ends if abs(ex - 40) <= 1 and ey > 31]  # the overshoot
+    assert not [e for e in ends if abs(e[0] - 60) < 3]  # not the bay

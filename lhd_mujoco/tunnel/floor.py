@@ -22,6 +22,10 @@ from lhd_mujoco.tunnel.grid import Raster, disk, fill_nearest, fill_small_holes,
 from lhd_mujoco.tunnel.params import UP_AXES, FloorParams
 from lhd_mujoco.tunnel.pointcloud import clusters
 
+#: The roof test (``FloorParams.roof_drop``): a level surface with at least this many points
+#: below it nearby is a roof (walls reach down to the floor with hundreds; strays below the
+#: floor are a few points).
+ROOF_TEST_POINTS = 20
 #: Most plausible floor-to-roof height of a drift [m]; more means wrong units.
 MAX_TUNNEL_HEIGHT = 40.0
 
@@ -79,6 +83,30 @@ def _cell_percentile(raster: Raster, pts: np.ndarray, q: float) -> np.ndarray:
     out = np.full(raster.size, np.nan)
     out[key_s[starts]] = z_s[pick]
     return out.reshape(raster.shape)
+
+
+def _points_below(
+    raster: Raster, points: np.ndarray, z_ref: np.ndarray, reach: float, slab: float = 0.5
+) -> np.ndarray:
+    """(ny, nx) per cell of ``raster``: how many ``points`` lie within ``reach`` [m] of the
+    cell in plan (a square) and below its ``z_ref`` [m] (by ``slab`` [m] height slices, the
+    slice holding ``z_ref`` not counted; 0 where ``z_ref`` is NaN)."""
+    iy, ix = raster.index(points[:, :2])
+    z0 = float(points[:, 2].min())
+    k = ((points[:, 2] - z0) / slab).astype(np.int64)
+    hist = np.zeros((int(k.max()) + 1, *raster.shape), dtype=np.float32)
+    np.add.at(hist, (k, iy, ix), 1.0)
+    size = 2 * round(reach / raster.cell) + 1
+    hist = ndimage.uniform_filter(hist, size=(1, size, size), mode="constant") * size * size
+    cum = np.cumsum(hist, axis=0)  # points at or below each slice
+    ok = np.isfinite(z_ref)
+    out = np.zeros(raster.shape)
+    r, c = np.nonzero(ok)
+    kk = np.floor((z_ref[r, c] - z0) / slab).astype(np.int64) - 1
+    inside = kk >= 0
+    kk = np.minimum(kk, len(cum) - 1)
+    out[r[inside], c[inside]] = np.rint(cum[kk[inside], r[inside], c[inside]])
+    return out
 
 
 def _closing(mask: np.ndarray, radius_cells: float) -> np.ndarray:
@@ -197,6 +225,11 @@ def estimate_floor(
     coarse = Raster.covering(lo, hi, params.estimate_cell, pad=1.0)
     level = np.abs(normals[:, 2]) > 0.85  # floor, roof, tops: not walls
     z_low = _cell_percentile(coarse, points[level], 0.1)
+    if params.roof_drop > 0:
+        # a roof over a stretch whose floor was not scanned is the lowest level surface of its
+        # cells: the walls beside it reach down below it (a floor's walls rise above it)
+        below = _points_below(coarse, points, z_low - params.roof_drop, params.roof_reach)
+        z_low[below >= ROOF_TEST_POINTS] = np.nan
     win = max(3, round(params.median_window / params.estimate_cell) | 1)
     first = _nan_median_filter(z_low, win)
     agree = np.isfinite(z_low) & (z_low > first - 0.3) & (z_low < first + 0.15)
@@ -226,7 +259,12 @@ def estimate_floor(
     bridge = max(params.shadow_bridge, 1.0) * cells_per_m
     holes = int(params.max_hole_area / params.cell**2)
     roof_c = fill_small_holes(_closing(roof_sup | wall_sup, bridge), holes)
-    floor_c = fill_small_holes(_closing(floor_sup | wall_sup, bridge), holes)
+    seen = floor_sup | wall_sup
+    if params.shadow_reach > 0:
+        seen |= roof_sup & ndimage.binary_dilation(
+            floor_sup, disk(params.shadow_reach * cells_per_m)
+        )
+    floor_c = fill_small_holes(_closing(seen, bridge), holes)
     domain = fill_small_holes(roof_c & floor_c, holes)
 
     # clutter: small clusters standing free inside the open space at machine height (the

@@ -95,6 +95,13 @@ class FloorParams:
     """Width [m] of the median filter that removes debris and ponding from the floor."""
     smooth: float = 1.0
     """Gaussian smoothing [m] of the floor: contact stays smooth while ramps are followed."""
+    roof_drop: float = 1.5
+    """A level surface with points of the tunnel this much [m] or more below it within
+    ``roof_reach`` is a roof seen where the floor under it was not scanned (a sparse map's
+    drift end, a scan shadow): not floor. 0 turns the test off."""
+    roof_reach: float = 3.0
+    """Plan radius [m] of that test: about a drift's half width, so the walls' feet are seen
+    from its middle."""
     max_debris_height: float = 0.6
     """Clutter on the floor lower than this [m] is flattened away (the paper flattened
     ponding and debris); anything taller is an obstacle and stays."""
@@ -146,6 +153,11 @@ class FloorParams:
     max_hole_area: float = 40.0
     """Holes in the scanned floor or roof up to this area [m^2] are filled (under parked
     equipment, scan shadows); larger ones are pillars between drifts (a ring of drifts)."""
+    shadow_reach: float = 8.0
+    """Columns under a scanned roof whose floor was not scanned (a sparse map's drift ends,
+    where the scanner saw the roof and walls but not the floor at a grazing angle) are open
+    space over the floor carried on from the nearest scanned floor, up to this far [m] from
+    it. 0 turns it off."""
     shadow_bridge: float = 2.0
     """Radius [m] of the closing that bridges holes in the scanned floor and roof (scan
     shadows behind parked equipment, a sparse map's gaps): gaps up to twice this wide."""

@@ -476,6 +476,8 @@ def extract_skeleton(
             # how far the end lies beyond the walls of the drift(s) it leaves (at a corner the
             # junction's inscribed circle is wider than those drifts)
             beside = min(dist_at(g.nodes[junc]["rc"]), _half_width(g, junc, k, dist, cell))
+            if _at_corner(g, junc, end, k, cell):
+                beside = 0.0  # it carries a drift on past a corner: no drift runs beside it
             depth = pix_len(d["pix"]) + dist_at(g.nodes[end]["rc"]) - beside
             if depth < min_branch_length:
                 g.remove_edge(u, v, k)
@@ -583,6 +585,39 @@ def _half_width(g: nx.MultiGraph, junc: int, skip: int, dist: np.ndarray, cell: 
         vals.append(dist[sel[:, 0], sel[:, 1]])
     vals = np.concatenate(vals) if vals else np.zeros(0)
     return float(np.median(vals)) if len(vals) else float("inf")
+
+
+#: Two drifts meeting at a junction at an angle under this [deg] are a corner (an L), not one
+#: drift passing by (straight through, 180): measured over :data:`BEND_BASELINE`.
+BEND_ANGLE = 120.0
+#: How far along each drift [m] its direction at a junction is measured (a thinned corner
+#: is rounded off over several metres, and its junction moves into the rounding).
+BEND_BASELINE = 8.0
+
+
+def _at_corner(g: nx.MultiGraph, junc: int, end: int, spur: int, cell: float) -> bool:
+    """Whether the two drifts at junction ``junc`` other than the dead end ``spur`` (to node
+    ``end``) meet at a corner sharper than :data:`BEND_ANGLE`. The dead end then carries one
+    of them on past the corner (an overshoot: a cross drift driven on beyond the point where
+    another drift turns off, where a loader drives straight on to reverse into the turn), and
+    no drift runs beside it whose walls its depth could be counted from: it counts from the
+    junction. (The mine map's west cross drift goes on 5.6 m past the upper drift's corner
+    that way; the bays beside straight drifts are measured from those drifts' walls.)"""
+    rc = g.nodes[junc]["rc"]
+    arms = []
+    for _, w, k, d in g.edges(junc, keys=True, data=True):
+        if (w, k) == (end, spur) or w == junc:
+            continue
+        pix = d["pix"]
+        far = np.linalg.norm(pix - rc, axis=1) * cell
+        v = pix[int(np.argmin(np.abs(far - BEND_BASELINE)))] - rc
+        n = float(np.linalg.norm(v))
+        if n < 1e-9:
+            return False
+        arms.append(v / n)
+    if len(arms) != 2:
+        return False
+    return float(arms[0] @ arms[1]) > math.cos(math.radians(BEND_ANGLE))
 
 
 def _contract(g: nx.MultiGraph, u: int, v: int, k: int) -> None:
