@@ -169,6 +169,12 @@ class SimCfg:
     tyre_plane_tolerance: float = 0.02
     """Largest distance of a height-field vertex under a tyre's reach from its fitted plane
     for the tyre to use the plane [m]."""
+    floor_cull: bool = True
+    """Where the floor is a height field: before every crash-check chunk, the machine's geoms
+    other than its tyres lose their floor bit wherever they cannot reach the floor in the
+    chunk (``lhd_mujoco.machine.floor_cull``): the same contacts and trajectory to the bit,
+    without MuJoCo's prism-by-prism tests of geoms far above the floor. False: every geom
+    is tested against the floor every step."""
     static_once: bool = True
     """Place the static geoms (the tunnel's, on the world body) once, when the data is reset,
     instead of in every step's ``mj_kinematics`` (MuJoCo's sleep flag, ``mjENBL_SLEEP``, with

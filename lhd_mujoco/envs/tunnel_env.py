@@ -43,6 +43,7 @@ from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, route_configs, 
 from lhd_mujoco.envs.tasks import TASKS, Task
 from lhd_mujoco.envs.tiles import TileSet, auto_margin, machine_reach, move_state
 from lhd_mujoco.machine.drive import Drive
+from lhd_mujoco.machine.floor_cull import FloorCull
 from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state
 from lhd_mujoco.machine.radar import Radar, RadarReading
 from lhd_mujoco.machine.scene import ContactClassifier, StartClearance, build_scene
@@ -126,7 +127,7 @@ class LhdTunnelEnv(gym.Env):
         self.tiles: TileSet | None = None
         self._tile_key: tuple[int, int] | None = None
         self._classifiers: dict[tuple[int, int] | None, ContactClassifier] = {}
-        self._planes_of: dict[tuple[int, int] | None, TyrePlanes] = {}
+        self._floors_of: dict[tuple[int, int] | None, tuple[TyrePlanes, FloorCull]] = {}
         if use_tiles and render_mode != "human":
             sim = cfg.sim
             if sim.tile_margin <= 0:  # from the machine's reach
@@ -147,7 +148,7 @@ class LhdTunnelEnv(gym.Env):
         self.handles = LhdHandles(self.model, cfg.lhd)
         self.radar = Radar(self.model, cfg.radar)
         self.contacts = self._classifier(self.model)
-        self.planes = self._tyre_planes(self.model)
+        self.planes, self.floor_cull = self._floor_contacts(self.model)
         if self.tiles is not None:
             mujoco.mj_kinematics(self.model, self.data)
             self.tiles.check_reach(
@@ -276,7 +277,7 @@ class LhdTunnelEnv(gym.Env):
                 "--machine NAME` lists where along the route the machine stands clear"
             )
         m, d = self.model, self.data
-        self.planes.update(m, d, SETTLE_TIME)
+        self._update_floor(m, d, SETTLE_TIME)
         mujoco.mj_step(m, d, nstep=round(SETTLE_TIME / m.opt.timestep))
         self._follow_tiles()
         self.start_xy = self.front_axle()
@@ -315,7 +316,7 @@ class LhdTunnelEnv(gym.Env):
             left = seg.steps
             while left > 0 and not stop:
                 n = min(left, self._chunk)
-                self.planes.update(m, d, n * m.opt.timestep)
+                self._update_floor(m, d, n * m.opt.timestep)
                 mujoco.mj_step(m, d, nstep=n)
                 left -= n
                 if self._viewer is not None:
@@ -392,7 +393,7 @@ class LhdTunnelEnv(gym.Env):
         d.qpos[adr : adr + 7] = qpos
         reset_actuator_state(m, d)
         mujoco.mj_kinematics(m, d)
-        self.planes.update(m, d, 0.0)
+        self._update_floor(m, d, 0.0)
         mujoco.mj_forward(m, d)
         return self.start_clearance()
 
@@ -403,18 +404,27 @@ class LhdTunnelEnv(gym.Env):
             self._classifiers[key] = ContactClassifier(model)
         return self._classifiers[key]
 
-    def _tyre_planes(self, model: mujoco.MjModel) -> TyrePlanes:
-        """Tile ``model``'s tyre planes (one table of the floor's planes for every tile;
-        inactive where the scene has none: ``sim.tyre_planes`` off, or no height field)."""
+    def _floor_contacts(self, model: mujoco.MjModel) -> tuple[TyrePlanes, FloorCull]:
+        """Tile ``model``'s tyre planes and floor cull (one table of each for every tile;
+        inactive where the scene has no height field or the setting is off)."""
         key, cfg = self._tile_key, self.cfg
-        if key not in self._planes_of:
+        if key not in self._floors_of:
             # half as fast again as the top speed, between two updates (one chunk)
             travel = 1.5 * cfg.lhd.max_speed * cfg.crash_check_dt
-            shared = next(iter(self._planes_of.values()), None)
-            self._planes_of[key] = TyrePlanes(
-                model, cfg.sim.tyre_plane_tolerance, travel, shared and shared.table
+            shared = next(iter(self._floors_of.values()), None)
+            planes = TyrePlanes(
+                model, cfg.sim.tyre_plane_tolerance, travel, shared and shared[0].table
             )
-        return self._planes_of[key]
+            cull = FloorCull(
+                model if cfg.sim.floor_cull else None, travel, shared and shared[1].table
+            )
+            self._floors_of[key] = (planes, cull)
+        return self._floors_of[key]
+
+    def _update_floor(self, m: mujoco.MjModel, d: mujoco.MjData, horizon: float) -> None:
+        """Set the tyres' planes and the other geoms' floor bits for ``horizon`` [s]."""
+        self.planes.update(m, d, horizon)
+        self.floor_cull.update(m, d, horizon)
 
     def _enter_tile(self, key: tuple[int, int]) -> None:
         """Make tile ``key``'s model and data the current ones (the state is not moved)."""
@@ -422,7 +432,7 @@ class LhdTunnelEnv(gym.Env):
         model, data = self.tiles.tile(key)
         self._tile_key, self.model, self.data = key, model, data
         self.contacts = self._classifier(model)
-        self.planes = self._tyre_planes(model)
+        self.planes, self.floor_cull = self._floor_contacts(model)
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

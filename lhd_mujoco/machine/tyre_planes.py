@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 
 from lhd_mujoco import names as C
+from lhd_mujoco.machine.hfield import FloorField
 
 #: How far the contact point may move while the grade under the tyre changes, between two
 #: updates [m] (a grade change of 10 % moves it by 0.09 m under the 14-t class's tyre).
@@ -148,39 +149,22 @@ class TyrePlanes:
         #: per tyre, whether its last update put it on its plane
         self.on_plane = np.zeros(len(C.TYRE_GEOMS), dtype=bool)
         self.table: PlaneTable | None = None
-        floors = [
-            g
-            for g in range(model.ngeom)
-            if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_HFIELD
-            and model.geom_bodyid[g] == 0
-            and C.TUNNEL_FLOOR_PREFIX in model.geom(g).name
-        ]
         named = {model.body(b).name: b for b in range(model.nbody)}
         ends = [f"{C.TYRE_PLANE_PREFIX}{i}" for i in range(len(C.TYRE_GEOMS))]
         bodies = [next((b for n, b in named.items() if n.endswith(e)), -1) for e in ends]
-        if len(floors) != 1 or min(bodies) < 0:
-            return
-        g = floors[0]
-        if not np.allclose(model.geom_quat[g], [1.0, 0.0, 0.0, 0.0]):
-            return  # a turned height field: not fitted here, the tyres stay on it
-        h = int(model.geom_dataid[g])
-        nrow, ncol = int(model.hfield_nrow[h]), int(model.hfield_ncol[h])
-        sx, sy, sz, _ = model.hfield_size[h]
-        x0, y0, z0 = model.geom_pos[g]
-        self.spacing = (float(2 * sx / (ncol - 1)), float(2 * sy / (nrow - 1)))
-        self.origin = (float(x0 - sx), float(y0 - sy))
-        self.shape = (nrow, ncol)
+        field = FloorField.of(model)
+        if field is None or min(bodies) < 0:
+            return  # no height field the tyres could leave (or a turned one: they stay on it)
+        self.spacing, self.origin, self.shape = field.spacing, field.origin, field.shape
         self.tyres = [model.geom(n).id for n in C.TYRE_GEOMS]
         self.mocap = [int(model.body_mocapid[b]) for b in bodies]
         self.radius = float(model.geom_size[self.tyres, :2].max())
         if table is None:
-            adr = int(model.hfield_adr[h])
-            z = z0 + sz * model.hfield_data[adr : adr + nrow * ncol].reshape(nrow, ncol)
             # looked up where the contact point will be half-way to the next update, it is
             # within half the travel of there, and that within half a cell diagonal of the
             # vertex; SLOPE_SLACK for the contact point's move as the grade changes
             slack = 0.5 * self.travel + 0.5 * float(np.hypot(*self.spacing)) + SLOPE_SLACK
-            table = PlaneTable(z.astype(float), self.spacing, self.radius, slack, tolerance)
+            table = PlaneTable(field.z, self.spacing, self.radius, slack, tolerance)
         self.table = table
         self.base = [int(model.geom_conaffinity[g]) & ~C.FLOOR_CONTYPE for g in self.tyres]
         self.bits = [tyre_plane_bit(i) for i in range(len(self.tyres))]
