@@ -14,6 +14,7 @@ import pytest
 from lhd_mujoco import paths
 from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.machine import floor_cull
 from lhd_mujoco.machine.floor_cull import ClearanceTable, FloorCull
 from lhd_mujoco.machine.hfield import FloorField
 from lhd_mujoco.machine.presets import machine as preset
@@ -98,12 +99,13 @@ def _box_points(model: mujoco.MjModel, data: mujoco.MjData, g: int, n: int = 9) 
     return data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T
 
 
-def test_a_geom_taken_off_the_floor_cannot_reach_it():
+def test_a_geom_taken_off_the_floor_cannot_reach_it(monkeypatch):
     """The 3-t class placed all along the synthetic intersection's route, raised and lowered
-    by up to 0.3 m and pitched by up to 6 degrees, at rest: every geom the cull takes off the
-    floor for the next 0.1 s stands clear of the height field by more than it can fall in
-    that time (measured on its bounding box's faces against the field's triangles), and the
-    cull takes geoms off and leaves geoms on."""
+    by up to 0.3 m and pitched by up to 6 degrees, at rest, the cull tried on any grade:
+    every geom the cull takes off the floor for the next 0.1 s stands clear of the height
+    field by more than it can fall in that time (measured on its bounding box's faces against
+    the field's triangles), and the cull takes geoms off and leaves geoms on."""
+    monkeypatch.setattr(floor_cull, "MIN_GRADE", 0.0)
     env = LhdTunnelEnv(scenario="intersection", lhd=preset("lhd_3t"), sim={"tiles": False})
     env.reset(seed=0)
     m, d, cull = env.model, env.data, env.floor_cull
@@ -149,10 +151,16 @@ def _drive(env: LhdTunnelEnv, steps: int) -> tuple[np.ndarray, list[bool], float
     return np.array(states), crashes, float(np.mean(culled))
 
 
-def test_the_same_drive_to_the_bit_with_and_without_the_cull():
+def test_the_same_drive_to_the_bit_with_and_without_the_cull(monkeypatch):
     """The wall-follower drives the synthetic intersection for 40 s (into the wall and along
-    it: crashes do not end the run): with the cull the states are those without it to the
-    bit, and the same steps crash; most geoms are off the floor most of the time."""
+    it: crashes do not end the run): with the cull (tried on any grade) the states are those
+    without it to the bit, and the same steps crash; most geoms are off the floor most of the
+    time. On the intersection's level floor the cull is not tried by default."""
+    env = LhdTunnelEnv(scenario="intersection", follower_action=True, sim={"tiles": False})
+    env.reset(seed=0)
+    env.step(env.follow_action)
+    assert env.floor_cull.active and not env.floor_cull.culled.any()
+    monkeypatch.setattr(floor_cull, "MIN_GRADE", 0.0)
 
     def make(cull: bool) -> LhdTunnelEnv:
         return LhdTunnelEnv(
@@ -172,9 +180,11 @@ SCAN = paths.SHARED_DATA_DIR / "jinchuan_drift_0421"
 
 @pytest.mark.slow
 @pytest.mark.skipif(not SCAN.is_dir(), reason=f"real drift not present: {SCAN}")
-def test_the_real_drifts_main_drift_to_the_bit_with_and_without_the_cull():
+def test_the_real_drifts_main_drift_to_the_bit_with_and_without_the_cull(monkeypatch):
     """``jinchuan_main_drift`` (68 m, a 4-6 % grade, three junctions) with the 3-t class and
-    the layered front radar, tiled: the same states to the bit, the goal without contact."""
+    the layered front radar, tiled, the cull tried on any grade: the same states to the bit,
+    the goal without contact."""
+    monkeypatch.setattr(floor_cull, "MIN_GRADE", 0.0)
     cfg = scenario_config("jinchuan_main_drift")
     resolved = resolve_scenario(cfg)
 

@@ -33,6 +33,13 @@ from lhd_mujoco.machine.hfield import FloorField
 MAX_ACCEL = 2.0 * 9.81
 #: Added to the most a geom can move towards the floor between two updates [m].
 MARGIN = 0.02
+#: Below this grade [rise / run] of the floor under the machine's root the cull is not tried
+#: (every bit on): over a level floor MuJoCo's tests of a geom standing above it stop at the
+#: prisms' heights, and cost less than the cull's own test (about 45 us a chunk); on a ramp
+#: a box's bounding box covers prisms rising above its lowest point, each tested in full.
+#: Measured (CPU-time RTF, 3-t class, cull on / off, best of 6 interleaved): tried from 5 %,
+#: the real drift's 4-6 % grade 141 / 158; from 8 %, 166 / 165, and the mine map 167 / 140.
+MIN_GRADE = 0.08
 
 
 class ClearanceTable:
@@ -133,6 +140,8 @@ class FloorCull:
         self.roots = model.body_rootid[self.bodies]
         self.timestep = float(model.opt.timestep)
         self.root_qvel = int(model.jnt_dofadr[rear.jntadr[0]])
+        self.root_qpos = int(model.jnt_qposadr[rear.jntadr[0]])
+        self.level = 1.0 / math.sqrt(1.0 + MIN_GRADE**2)  # the normal's z at that grade
         if table is None:
             # looked up at the vertex nearest the geom's centre: its box lies within its reach
             # of that centre, the centre within half a cell diagonal of the vertex
@@ -153,6 +162,14 @@ class FloorCull:
         if math.hypot(vx, vy) * horizon > self.travel:
             self.culled[:] = False
             model.geom_conaffinity[ids] = self.on
+            return
+        x, y = data.qpos[self.root_qpos : self.root_qpos + 2].tolist()
+        col = min(max(round((x - self.origin[0]) * self.per_cell[0]), 0), self.high[0])
+        row = min(max(round((y - self.origin[1]) * self.per_cell[1]), 0), self.high[1])
+        if self.table.plane[row, col, 2] > self.level:  # a level floor there: not worth it
+            if self.culled.any():
+                self.culled[:] = False
+                model.geom_conaffinity[ids] = self.on
             return
         span = horizon + self.timestep
         pos = data.geom_xpos[ids]
