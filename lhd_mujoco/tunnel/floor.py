@@ -261,9 +261,8 @@ def estimate_floor(
     roof_c = fill_small_holes(_closing(roof_sup | wall_sup, bridge), holes)
     seen = floor_sup | wall_sup
     if params.shadow_reach > 0:
-        seen |= roof_sup & ndimage.binary_dilation(
-            floor_sup, disk(params.shadow_reach * cells_per_m)
-        )
+        near = ndimage.distance_transform_edt(~floor_sup) <= params.shadow_reach * cells_per_m
+        seen |= roof_sup & near
     floor_c = fill_small_holes(_closing(seen, bridge), holes)
     domain = fill_small_holes(roof_c & floor_c, holes)
 

@@ -41,7 +41,7 @@ from lhd_mujoco.tunnel.params import ImportParams
 MANIFEST_FORMAT = "lhd_mujoco.tunnel_manifest"
 MANIFEST_VERSION = 1
 #: Bump when the import's output for the same input and parameters changes.
-PIPELINE_VERSION = 6
+PIPELINE_VERSION = 7
 
 
 @dataclasses.dataclass
