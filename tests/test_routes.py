@@ -102,7 +102,9 @@ def test_route_task_tells_the_turn_at_the_next_junction(route_dir) -> None:
         obs, _ = env.reset(seed=seed)
         lhd = inner(env)
         sc = mix.routes[mix.index]
-        a, j, b = (np.asarray(g.nodes[n].xyz[:2]) for n in (sc.start.along[0], 1, sc.goal.along[1]))
+        (junction,) = g.junctions()
+        ends = (sc.start.along[0], junction, sc.goal.along[1])
+        a, j, b = (np.asarray(g.nodes[n].xyz[:2]) for n in ends)
         h_in, h_out = math.atan2(*(j - a)[::-1]), math.atan2(*(b - j)[::-1])
         expected = math.remainder(h_out - h_in, math.tau)
         assert obs[i_turn] == pytest.approx(expected, abs=math.radians(12))
