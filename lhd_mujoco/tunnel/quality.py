@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -354,39 +355,58 @@ def _quat(yaw: float, pitch: float) -> np.ndarray:
     return out
 
 
-class _Outline:
-    """The machine's outline (one box per frame, on mocap bodies) in a scene with the tunnel,
-    moved kinematically between placements."""
+class _Outlines:
+    """Every machine class's outline (one box per frame, on mocap bodies) in one scene with the
+    tunnel, compiled once, moved kinematically between placements; the classes not being
+    checked wait far below the tunnel."""
 
-    def __init__(self, tunnel_xml: str | Path, vehicle: VehicleEnvelope, margin: float) -> None:
+    PARK = (0.0, 0.0, -1.0e4)
+    ROLES = ("outline_rear", "outline_front")
+
+    def __init__(
+        self, tunnel_xml: str | Path, vehicles: Sequence[VehicleEnvelope], margin: float
+    ) -> None:
         spec = mujoco.MjSpec()
         frame = spec.worldbody.add_frame()
         spec.attach(mujoco.MjSpec.from_file(str(tunnel_xml)), frame=frame, prefix="tunnel/")
-        lo = vehicle.ground_clearance
-        for name, x0, x1 in (
-            ("outline_rear", -vehicle.rear, 0.0),
-            ("outline_front", 0.0, vehicle.front),
-        ):
-            body = spec.worldbody.add_body(name=name, mocap=True)
-            g = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX)
-            g.size = [(x1 - x0) / 2, vehicle.width / 2, (vehicle.height - lo) / 2]
-            g.pos = [(x0 + x1) / 2, 0.0, lo + (vehicle.height - lo) / 2]
-            g.contype, g.conaffinity = C.LHD_CONTYPE, C.LHD_CONAFFINITY
-            g.margin = margin
+        for k, vehicle in enumerate(vehicles):
+            lo = vehicle.ground_clearance
+            for role, x0, x1 in zip(
+                self.ROLES, (-vehicle.rear, 0.0), (0.0, vehicle.front), strict=True
+            ):
+                body = spec.worldbody.add_body(name=f"{role}_{k}", mocap=True, pos=self.PARK)
+                g = body.add_geom(name=f"{role}_{k}", type=mujoco.mjtGeom.mjGEOM_BOX)
+                g.size = [(x1 - x0) / 2, vehicle.width / 2, (vehicle.height - lo) / 2]
+                g.pos = [(x0 + x1) / 2, 0.0, lo + (vehicle.height - lo) / 2]
+                g.contype, g.conaffinity = C.LHD_CONTYPE, C.LHD_CONAFFINITY
+                g.margin = margin
         self.model = spec.compile()
         m = self.model
-        self.mocap = [m.body_mocapid[m.body(n).id] for n in ("outline_rear", "outline_front")]
-        self.outline = np.array([m.geom("outline_rear").id, m.geom("outline_front").id])
+        self.mocap = [
+            [int(m.body_mocapid[m.body(f"{r}_{k}").id]) for r in self.ROLES]
+            for k in range(len(vehicles))
+        ]
         self.is_outline = np.zeros(m.ngeom, bool)
-        self.is_outline[self.outline] = True
+        self.role: dict[int, str] = {}
+        for k in range(len(vehicles)):
+            for r in self.ROLES:
+                g = m.geom(f"{r}_{k}").id
+                self.is_outline[g] = True
+                self.role[g] = r
         self.margin = margin
         self.data = mujoco.MjData(m)
+        self.active: int | None = None
 
-    def clearance(self, pl: Placement) -> tuple[float, str]:
-        """Smallest distance [m] from the outline to the tunnel (negative: touching), capped at
-        the margin, and the geoms nearest."""
+    def clearance(self, k: int, pl: Placement) -> tuple[float, str]:
+        """Smallest distance [m] from class ``k``'s outline to the tunnel (negative: touching),
+        capped at the margin, and the geoms nearest."""
         m, d = self.model, self.data
-        for mocap, yaw in zip(self.mocap, (pl.yaw_rear, pl.yaw_front), strict=True):
+        if self.active != k:
+            if self.active is not None:
+                for mocap in self.mocap[self.active]:
+                    d.mocap_pos[mocap] = self.PARK
+            self.active = k
+        for mocap, yaw in zip(self.mocap[k], (pl.yaw_rear, pl.yaw_front), strict=True):
             d.mocap_pos[mocap] = pl.hinge
             d.mocap_quat[mocap] = _quat(yaw, pl.pitch)
         mujoco.mj_fwdPosition(m, d)
@@ -397,7 +417,7 @@ class _Outline:
                 g1, g2 = g2, g1
             if self.is_outline[g1] and d.contact.dist[i] < best:
                 best = float(d.contact.dist[i])
-                name = f"{m.geom(g1).name} / {m.geom(g2).name}"
+                name = f"{self.role[g1]} / {m.geom(g2).name}"
         return best, name
 
 
@@ -432,10 +452,11 @@ def clearance(
     caster = RayCaster(tunnel_xml)
     routes = [Route(e.polyline, e.widths, [e.a, e.b], [0.0, 0.0]) for e in graph.edges.values()]
     sides = [_side_room(caster, r) for r in routes]
+    outlines = _Outlines(tunnel_xml, params.vehicles, params.clearance_margin)
     per: dict[str, Any] = {}
-    for vehicle in params.vehicles:
+    for k, vehicle in enumerate(params.vehicles):
         per[vehicle.name] = _clearance_of(
-            tunnel_xml, graph, routes, sides, floor_z, params, vehicle
+            outlines, k, graph, routes, sides, floor_z, params, vehicle
         )
     first = per[params.vehicles[0].name]
     return {
@@ -450,7 +471,8 @@ def clearance(
 
 
 def _clearance_of(
-    tunnel_xml: str | Path,
+    outlines: _Outlines,
+    k: int,
     graph: RouteGraph,
     routes: list[Route],
     sides: list[np.ndarray],
@@ -458,7 +480,6 @@ def _clearance_of(
     params: QualityParams,
     vehicle: VehicleEnvelope,
 ) -> dict[str, Any]:
-    outline = _Outline(tunnel_xml, vehicle, params.clearance_margin)
     body = np.linspace(-vehicle.rear, vehicle.front, 23)
     room = vehicle.width / 2 + params.clearance_margin
     max_artic = math.radians(vehicle.max_articulation)
@@ -494,7 +515,7 @@ def _clearance_of(
             if abs(pl.articulation) > max_artic:
                 row["skipped_sharp"] = row.get("skipped_sharp", 0) + 1
                 continue
-            c, wall = outline.clearance(pl)
+            c, wall = outlines.clearance(k, pl)
             placements += 1
             e_min = min(e_min, c)
             if c < 0:
