@@ -14,8 +14,10 @@ towards the floor in that time, stays above the highest height-field vertex with
 them rises above it: :class:`ClearanceTable`, made once per floor). A contact the test rules
 out cannot happen, so the contacts, and the trajectory, are the same to the bit as without
 it; near the floor (a belly scraping, a grade change, the bucket lowered) the geom keeps its
-bit. The scene's default is every bit on: only code that calls ``update`` before it steps
-(the environment) takes any away.
+bit. The test is tried only where the floor under the machine has a grade over
+:data:`MIN_GRADE` (over a level floor MuJoCo's own tests are cheaper than it). The scene's
+default is every bit on: only code that calls ``update`` before it steps (the environment)
+takes any away.
 """
 
 from __future__ import annotations
@@ -123,7 +125,7 @@ class FloorCull:
         ]
         if not ids:
             return
-        self.field, self.travel = field, float(travel)
+        self.travel = float(travel)
         self.ids = np.array(ids)
         self.on = model.geom_conaffinity[self.ids].copy()
         self.off = self.on & ~C.FLOOR_CONTYPE
@@ -143,8 +145,8 @@ class FloorCull:
         self.root_qpos = int(model.jnt_qposadr[rear.jntadr[0]])
         self.level = 1.0 / math.sqrt(1.0 + MIN_GRADE**2)  # the normal's z at that grade
         if table is None:
-            # looked up at the vertex nearest the geom's centre: its box lies within its reach
-            # of that centre, the centre within half a cell diagonal of the vertex
+            # looked up at the vertex nearest the geom's frame origin: its box lies within its
+            # reach of that origin, the origin within half a cell diagonal of the vertex
             radius = float(self.reach.max()) + self.travel + 0.5 * math.hypot(*field.spacing)
             table = ClearanceTable(field.z, field.spacing, radius, field.origin)
         self.table = table
