@@ -10,9 +10,9 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from tunnel_fixtures import main_drift_follower
 
 from lhd_mujoco import paths
-from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 from lhd_mujoco.machine import floor_cull
 from lhd_mujoco.machine.floor_cull import ClearanceTable, FloorCull
@@ -185,20 +185,7 @@ def test_the_real_drifts_main_drift_to_the_bit_with_and_without_the_cull(monkeyp
     the layered front radar, tiled, the cull tried on any grade: the same states to the bit,
     the goal without contact."""
     monkeypatch.setattr(floor_cull, "MIN_GRADE", 0.0)
-    cfg = scenario_config("jinchuan_main_drift")
-    resolved = resolve_scenario(cfg)
-
-    def make(cull: bool) -> LhdTunnelEnv:
-        return LhdTunnelEnv(
-            scenario=cfg,
-            resolved=resolved,
-            lhd=preset("lhd_3t"),
-            follower_action=True,
-            follower={"steering": "centre"},
-            radar={"front_rays": 33, "front_layers": (0.2, 0.45, 0.9)},
-            sim={"floor_cull": cull},
-        )
-
-    (a, ca, _), (b, cb, share) = (_drive(make(c), 120) for c in (False, True))
+    runs = (_drive(main_drift_follower({"floor_cull": c}), 120) for c in (False, True))
+    (a, ca, _), (b, cb, share) = runs
     assert ca == cb and not any(cb) and share > 0.5
     assert np.array_equal(a, b)

@@ -9,12 +9,12 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from tunnel_fixtures import main_drift_follower
 
 from lhd_mujoco import names as C
 from lhd_mujoco import paths
 from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
-from lhd_mujoco.machine.presets import machine as preset
 from lhd_mujoco.machine.scene import Pose, build_scene
 from lhd_mujoco.machine.tyre_planes import PlaneTable
 
@@ -158,19 +158,7 @@ def test_real_drift_main_drift_same_drive_on_planes():
     the layered front radar: on the planes as on the height field the follower reaches the
     goal without contact, the front axle within REAL_XY_TOL and the root within Z_TOL all
     along; the tyres are on their planes most of the way."""
-    cfg = scenario_config("jinchuan_main_drift")
-    resolved = resolve_scenario(cfg)
-
-    def make(planes: bool) -> LhdTunnelEnv:
-        return LhdTunnelEnv(
-            scenario=cfg,
-            resolved=resolved,
-            lhd=preset("lhd_3t"),
-            follower_action=True,
-            follower={"steering": "centre"},
-            radar={"front_rays": 33, "front_layers": (0.2, 0.45, 0.9)},
-            sim={"tyre_planes": planes},
-        )
-
-    on, goal, crashed = _compare(make, 120, REAL_XY_TOL)
+    on, goal, crashed = _compare(
+        lambda planes: main_drift_follower({"tyre_planes": planes}), 120, REAL_XY_TOL
+    )
     assert goal and not crashed and on > 0.8

@@ -62,3 +62,19 @@ def write_las(path: Path, pts: np.ndarray, intensity: np.ndarray) -> Path:
     las.intensity = intensity.astype(np.uint16)
     las.write(str(path))
     return path
+
+
+def main_drift_follower(sim: dict):
+    """The real drift's ``jinchuan_main_drift`` with the follower that drives it end to end:
+    the 3-t class, ``centre`` steering, 33 front rays in four layers; ``sim`` settings."""
+    from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+    from lhd_mujoco.machine.presets import machine as preset
+
+    return LhdTunnelEnv(
+        scenario="jinchuan_main_drift",
+        lhd=preset("lhd_3t"),
+        follower_action=True,
+        follower={"steering": "centre"},
+        radar={"front_rays": 33, "front_layers": (0.2, 0.45, 0.9)},
+        sim=sim,
+    )
