@@ -90,6 +90,10 @@ TYRE_PLANE_CONTYPE = 8
 TUNNEL_WALL_PREFIX = "wall_"
 #: Collision geoms of the drivable floor; a wheel touching one of these is not a crash.
 TUNNEL_FLOOR_PREFIX = "floor_"
+#: In a composed scene an imported tunnel's height-field floor is on this static body (at the
+#: origin) rather than on the world body with the wall hulls: MuJoCo then walks the walls'
+#: bounding-volume tree without the field's box, which holds every machine body.
+TUNNEL_FLOOR_BODY = "floor"
 #: Non-colliding geoms the radar rays see (the scanned surface): geom group ``RADAR_GEOM_GROUP``.
 TUNNEL_RADAR_PREFIX = "radar_"
 TUNNEL_WALL_CLASS = "tunnel_wall"

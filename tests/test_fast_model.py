@@ -131,7 +131,7 @@ def test_static_geoms_placed_once_same_trajectory(envs):
         b, cb = drive(envs[tiles])
         assert ca == cb
         np.testing.assert_array_equal(a, b)
-        static = envs[tiles].model.geom_bodyid == 0
+        static = envs[tiles].model.body_weldid[envs[tiles].model.geom_bodyid] == 0
         np.testing.assert_array_equal(
             every.data.geom_xpos[static], envs[tiles].data.geom_xpos[static]
         )
@@ -212,3 +212,36 @@ def test_tight_static_bvh_holds_the_hulls_and_changes_nothing(envs):
         w = v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
         assert np.all(np.abs(w - m.bvh_aabb[i, :3]) <= m.bvh_aabb[i, 3:] + 1e-9)
     loose.close()
+
+
+def test_imported_floor_is_a_static_body_of_its_own(envs):
+    """In the full and the tiled model the height-field floor is the one geom of the static
+    body ``tunnel/floor`` at the origin (the world body keeps the wall hulls), the floor the
+    tyre planes and the floor cull read, and the tyres touching it are driving, not crashing."""
+    for env in envs.values():
+        m = env.model
+        body = m.body(f"tunnel/{C.TUNNEL_FLOOR_BODY}").id
+        assert m.body_weldid[body] == 0 and m.body_geomnum[body] == 1
+        np.testing.assert_array_equal(m.body_pos[body], 0.0)
+        floor = m.body_geomadr[body]
+        assert m.geom_type[floor] == mujoco.mjtGeom.mjGEOM_HFIELD
+        world = m.geom_bodyid == 0
+        assert not np.any(m.geom_type[world] == mujoco.mjtGeom.mjGEOM_HFIELD)
+        walls = [g for g in range(m.ngeom) if m.geom(g).name.startswith("tunnel/wall_")]
+        assert walls and np.all(m.geom_bodyid[walls] == 0)
+        assert env.planes.active and env.floor_cull.active
+        env.reset(seed=0)
+        for _ in range(3):
+            env.step(env.follow_action)
+        m, d = env.model, env.data  # the tile the machine is in now
+        floor = m.body_geomadr[m.body(f"tunnel/{C.TUNNEL_FLOOR_BODY}").id]
+        tyres = {m.geom(n).id for n in C.TYRE_GEOMS}
+        under = {
+            int(b if a in tyres else a)
+            for a, b in d.contact.geom[: d.ncon]
+            if a in tyres or b in tyres
+        }
+        planes = {g for g in range(m.ngeom) if "floor_tyre_plane_" in m.geom(g).name}
+        on_floor = under and under <= {floor} | planes
+        assert on_floor, "the tyres stand on the floor"
+        assert not env.contacts.crashed(d)

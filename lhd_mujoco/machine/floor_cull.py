@@ -138,8 +138,11 @@ class FloorCull:
         self.origin = np.array(field.origin) - np.array(field.spacing)
         self.per_cell = 1.0 / np.array(field.spacing)
         self.low, self.high = 0, np.array(field.shape[::-1]) + 1  # (cols, rows)
-        self.bodies = model.geom_bodyid[self.ids]
-        self.roots = model.body_rootid[self.bodies]
+        self.stride = np.array([1.0, field.shape[1] + 2.0])  # (col, row) -> flat index
+        bodies = model.geom_bodyid[self.ids]
+        self.bodies, self.body_of = np.unique(bodies, return_inverse=True)
+        # the farthest a point within a geom's reach lies from its body's origin [m]
+        self.arm = np.linalg.norm(model.geom_pos[self.ids], axis=1) + self.reach
         self.timestep = float(model.opt.timestep)
         self.root_qvel = int(model.jnt_dofadr[rear.jntadr[0]])
         self.root_qpos = int(model.jnt_qposadr[rear.jntadr[0]])
@@ -150,7 +153,10 @@ class FloorCull:
             radius = float(self.reach.max()) + self.travel + 0.5 * math.hypot(*field.spacing)
             table = ClearanceTable(field.z, field.spacing, radius, field.origin)
         self.table = table
+        self.planes = table.plane.reshape(-1, 4)
         self.culled = np.zeros(len(self.ids), dtype=bool)
+        self.body_list = self.bodies.tolist()
+        self._velocity = np.zeros((len(self.bodies), 6))  # each body's (turn, linear)
         self.active = True
 
     def update(self, model: mujoco.MjModel, data: mujoco.MjData, horizon: float) -> None:
@@ -177,26 +183,25 @@ class FloorCull:
         pos = data.geom_xpos[ids]
         # the table's vertex nearest each geom's frame origin (its border ring, whose offset is
         # inf, for anything beyond the field)
-        at = np.clip(np.rint((pos[:, :2] - self.origin) * self.per_cell), self.low, self.high)
-        plane = self.table.plane[at[:, 1].astype(np.int64), at[:, 0].astype(np.int64)]
+        at = np.rint((pos[:, :2] - self.origin) * self.per_cell)
+        np.clip(at, self.low, self.high, out=at)
+        plane = self.planes[(at @ self.stride).astype(np.intp)]
         normal = plane[:, :3]
         # the geom's box: its lowest point along the normal, above the raised plane
         axes = np.matmul(normal[:, None, :], data.geom_xmat[ids].reshape(-1, 3, 3))[:, 0]
         gap = (pos * normal).sum(axis=1) - plane[:, 3] - (np.abs(axes) * self.half).sum(axis=1)
         if self.offset:
             gap += (axes * self.centre).sum(axis=1)
-        # how fast it comes towards the floor: its frame's velocity (the body's at the
-        # subtree's centre of mass, plus w x arm, whose part along the normal is
-        # w . (arm x n)) and its own turn
-        cvel = data.cvel[self.bodies]
-        wx, wy, wz = cvel[:, 0], cvel[:, 1], cvel[:, 2]
-        ax, ay, az = (pos - data.subtree_com[self.roots]).T
-        nx, ny, nz = normal.T
-        along = (cvel[:, 3:] * normal).sum(axis=1)
-        along += wx * (ay * nz - az * ny) + wy * (az * nx - ax * nz) + wz * (ax * ny - ay * nx)
-        spin = np.sqrt(wx * wx + wy * wy + wz * wz) * self.reach
-        drop = (np.maximum(-along, 0.0) + spin) * span + self.fall(span)
-        self.culled = gap > drop
+        # how fast a point within the geom's reach comes towards the floor: at most its body
+        # origin's velocity along the normal, plus the body's turn times the point's distance
+        # from that origin (the velocities at the update)
+        vel = self._velocity
+        for k, b in enumerate(self.body_list):  # a few bodies: one MuJoCo call each
+            mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, b, vel[k], 0)
+        along = (vel[self.body_of, 3:] * normal).sum(axis=1)
+        turn = np.sqrt((vel[:, :3] * vel[:, :3]).sum(axis=1))
+        speed = np.maximum(-along, 0.0) + turn[self.body_of] * self.arm
+        self.culled = gap > speed * span + self.fall(span)
         model.geom_conaffinity[ids] = np.where(self.culled, self.off, self.on)
 
     @staticmethod

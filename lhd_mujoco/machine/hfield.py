@@ -30,13 +30,17 @@ class FloorField:
             g
             for g in range(model.ngeom)
             if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_HFIELD
-            and model.geom_bodyid[g] == 0
+            and model.body_weldid[model.geom_bodyid[g]] == 0  # static (the floor body)
             and C.TUNNEL_FLOOR_PREFIX in model.geom(g).name
         ]
         if len(floors) != 1:
             return None
         g = floors[0]
-        if not np.allclose(model.geom_quat[g], [1.0, 0.0, 0.0, 0.0]):
+        body = model.geom_bodyid[g]  # the world body or a static one at the origin
+        if not np.allclose(model.geom_quat[g], [1.0, 0.0, 0.0, 0.0]) or not (
+            np.allclose(model.body_pos[body], 0.0)
+            and np.allclose(model.body_quat[body], [1.0, 0.0, 0.0, 0.0])
+        ):
             return None
         h = int(model.geom_dataid[g])
         nrow, ncol = int(model.hfield_nrow[h]), int(model.hfield_ncol[h])

@@ -90,8 +90,8 @@ def scene_spec(
     configure_radar(spec, radar, sensors=sim.radar_sensors)
     _add_world_dressing(spec)
     frame = spec.worldbody.add_frame()
-    if keep_walls is not None and isinstance(tunnel, str | Path):
-        tspec = _tunnel_subset(tunnel, set(keep_walls))
+    if isinstance(tunnel, str | Path):
+        tspec = _tunnel_subset(tunnel, None if keep_walls is None else set(keep_walls))
     else:
         tspec = tunnel_spec(tunnel)
         if keep_walls is not None:
@@ -220,10 +220,18 @@ def tighten_static_bvh(model: mujoco.MjModel) -> None:
     model.bvh_aabb[adr : adr + num] = np.hstack([(lo + hi) / 2, (hi - lo) / 2])
 
 
-def _tunnel_subset(tunnel: str | Path, keep: set[str]) -> mujoco.MjSpec:
-    """An imported tunnel's MJCF read with only the wall geoms (and meshes) in ``keep``: the
-    document is filtered before parsing (deleting thousands of elements from an MjSpec one by
-    one takes minutes); file paths are made absolute."""
+def _tunnel_subset(tunnel: str | Path, keep: set[str] | None) -> mujoco.MjSpec:
+    """An imported tunnel's MJCF read with only the wall geoms (and meshes) in ``keep`` (all
+    where ``None``) and its height-field floor geoms moved from the world body onto the
+    static body :data:`~lhd_mujoco.names.TUNNEL_FLOOR_BODY` at the origin (the same place):
+    the document is edited before parsing (deleting thousands of elements from an MjSpec one
+    by one takes minutes); file paths are made absolute.
+
+    Why the floor body: MuJoCo walks the world body's bounding-volume tree against each
+    machine body every step, and the field's box, the whole tile, makes every walk reach
+    it through the tree of the wall hulls. On its own body the field is one box against each
+    machine body (mine map, 14-t class, wall-follower: CPU-time RTF 125 -> 133, median of
+    8 interleaved runs; the trajectory differs by the contacts' order only, 5e-9 m in 40 s)."""
     import xml.etree.ElementTree as ET
 
     path = Path(tunnel)
@@ -236,8 +244,15 @@ def _tunnel_subset(tunnel: str | Path, keep: set[str]) -> mujoco.MjSpec:
         for child in list(parent):
             name = child.get("name", "")
             if child.tag in ("geom", "mesh") and name.startswith(C.TUNNEL_WALL_PREFIX):
-                if name not in keep:
+                if keep is not None and name not in keep:
                     parent.remove(child)
+    world = root.find("worldbody")
+    floors = [] if world is None else [g for g in world.findall("geom") if g.get("hfield")]
+    if floors:
+        body = ET.SubElement(world, "body", name=C.TUNNEL_FLOOR_BODY)
+        for g in floors:
+            world.remove(g)
+            body.append(g)
     for hf in root.iter("hfield"):
         if hf.get("file") and not Path(hf.get("file")).is_absolute():
             hf.set("file", str(base / hf.get("file")))
