@@ -4,7 +4,8 @@ its numbers in ``docs/results.md`` with figures and the exact commands.
 1. Hidden-layer sweep (its Sec. 3.1.1, Tables 3-5, Fig. 13): DQN on the straight drift (Eq. 7)
    with 5, 10, 15, 20 and 25 hidden neurons; statistics of episodes 100-140.
 2. Turning (Sec. 3.1.2 against 3.2.1, Tables 6-7, Figs. 14-15): DQN with Eq. 8 against TCB-DQN
-   with Eq. 9 on the intersection; episodes and wall-clock to convergence.
+   with Eq. 9 on the intersection; episodes and wall-clock to convergence; beside them both
+   again with the stable learner preset (``configs/learners/stable.toml``).
 3. Robustness (Sec. 3.2.2, Figs. 16-17): TCB-DQN with Eq. 10 on the two-intersection network,
    and pure DQN with Eq. 10 on the same budget.
 
@@ -116,6 +117,13 @@ def plan_runs(plan: Plan) -> list[RunSpec]:
                 seed,
             )
         )
+        for label, experiment, episodes in (
+            ("dqn_stable", "dqn_intersection", plan.turning_dqn_episodes),
+            ("tcb_stable", "tcb_dqn_intersection", plan.turning_tcb_episodes),
+        ):  # beside the paper: the same runs with the stable learner preset
+            runs.append(
+                RunSpec("turning", label, experiment, ("dqn=stable", f"episodes={episodes}"), seed)
+            )
         runs.append(
             RunSpec(
                 "robustness",

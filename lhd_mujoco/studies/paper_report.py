@@ -346,7 +346,8 @@ def _turning(
     wall: dict[str, list[float]] = {}
     total_wall: dict[str, list[float]] = {}
     stable: dict[str, list[float]] = {}
-    for label in ("dqn", "tcb"):
+    labels = ("dqn", "tcb", "dqn_stable", "tcb_stable")
+    for label in labels:
         conv[label], wall[label], total_wall[label], stable[label] = [], [], [], []
         for r in _by(results, "turning", label):
             rows = rows_of[r["name"]]
@@ -363,11 +364,16 @@ def _turning(
     )
     add("|---|---|---|---|---|---|---|")
     budget = {"dqn": plan.turning_dqn_episodes, "tcb": plan.turning_tcb_episodes}
+    budget.update(dqn_stable=budget["dqn"], tcb_stable=budget["tcb"])
     for label, name, paper in (
         ("dqn", "DQN", "about 450 episodes"),
         ("tcb", "TCB-DQN", "about 100 episodes; 77 % less time"),
+        ("dqn_stable", "DQN, stable learner (beside the paper)", ""),
+        ("tcb_stable", "TCB-DQN, stable learner (beside the paper)", ""),
     ):
         runs = _by(results, "turning", label)
+        if not runs:
+            continue
         final = [float(rows_of[r["name"]]["success"][-20:].mean()) for r in runs]
         ok = sum(math.isfinite(c) for c in conv[label])
         add(
@@ -375,6 +381,12 @@ def _turning(
             f"{ok}/{len(runs)} | {_first(stable[label], budget[label])} | {fmt_ci(final, 2)} | "
             f"{paper} |"
         )
+    add(
+        "\nThe stable learner preset (`dqn=stable`, `configs/learners/stable.toml`: Double DQN, "
+        "Huber loss, 64 neurons, memory 20,000, batch 64, learning rate 0.001, target network "
+        "every 200 learning steps) runs beside the paper's Table 3 settings on the same "
+        "budgets; the paper's rows keep Table 3.\n"
+    )
     md_dqn, md_tcb = ci95(wall["dqn"])[0], ci95(wall["tcb"])[0]
     all_dqn = ci95(total_wall["dqn"])[0]
     if math.isfinite(md_dqn) and math.isfinite(md_tcb) and md_dqn > 0:
@@ -398,15 +410,26 @@ def _turning(
         )
     fig, ax = plt.subplots(figsize=(8, 4))
     pt = PAPER["turning"]
+    colours = {}
     for label, name, paper_ep in (
         ("dqn", "DQN (Eq. 8)", pt["dqn_converged"]),
         ("tcb", "TCB-DQN (Eq. 9)", pt["tcb_converged"]),
+        ("dqn_stable", "DQN, stable learner", None),
+        ("tcb_stable", "TCB-DQN, stable learner", None),
     ):
         runs = [rows_of[r["name"]] for r in _by(results, "turning", label)]
         if runs:
             mean, _ = _mean_curve(runs, "success")
-            (line,) = ax.plot(_smooth(mean, 20), label=name)
-            ax.axvline(paper_ep, ls=":", color=line.get_color(), label=f"paper: {name} stable")
+            base = label.split("_")[0]
+            (line,) = ax.plot(
+                _smooth(mean, 20),
+                label=name,
+                color=colours.get(base),
+                ls="--" if base in colours else "-",
+            )
+            colours.setdefault(base, line.get_color())
+            if paper_ep is not None:
+                ax.axvline(paper_ep, ls=":", color=line.get_color(), label=f"paper: {name} stable")
     ax.set_xlabel("episode")
     ax.set_ylabel("success rate (20-episode average, mean over seeds)")
     ax.set_ylim(-0.05, 1.05)
