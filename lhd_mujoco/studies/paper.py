@@ -7,7 +7,7 @@ its numbers in ``docs/results.md`` with figures and the exact commands.
    with Eq. 9 on the intersection; episodes and wall-clock to convergence; beside them both
    again with the stable learner preset (``configs/learners/stable.toml``).
 3. Robustness (Sec. 3.2.2, Figs. 16-17): TCB-DQN with Eq. 10 on the two-intersection network,
-   and pure DQN with Eq. 10 on the same budget.
+   and pure DQN with Eq. 10 on the same budget; beside them TCB-DQN with the stable preset.
 
 Runs are independent: they run in parallel on the local cores (``--jobs``) or on a Ray cluster
 (``--ray ADDRESS``); each run is seeded and single-threaded, so the results are identical
@@ -136,6 +136,15 @@ def plan_runs(plan: Plan) -> list[RunSpec]:
         runs.append(
             RunSpec(
                 "robustness", "dqn", "dqn_network", (f"episodes={plan.network_dqn_episodes}",), seed
+            )
+        )
+        runs.append(  # beside the paper: TCB-DQN on the network with the stable learner preset
+            RunSpec(
+                "robustness",
+                "tcb_stable",
+                "tcb_dqn_network",
+                ("dqn=stable", f"episodes={plan.network_tcb_episodes}"),
+                seed,
             )
         )
     return runs

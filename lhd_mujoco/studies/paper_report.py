@@ -489,7 +489,10 @@ def _robustness(
     for label, name, budget in (
         ("tcb", "TCB-DQN", plan.network_tcb_episodes),
         ("dqn", "DQN", plan.network_dqn_episodes),
+        ("tcb_stable", "TCB-DQN, stable learner (beside the paper)", plan.network_tcb_episodes),
     ):
+        if not _by(results, "robustness", label):
+            continue
         firsts = [[], [], []]
         convs = []
         furthest[name] = [
@@ -517,7 +520,11 @@ def _robustness(
     )
     add(f"| paper, DQN | | never in {p['dqn_budget']} | | | |\n")
     fig, (ax, axs) = plt.subplots(1, 2, figsize=(12, 4))
-    for label, name in (("tcb", "TCB-DQN (Eq. 10)"), ("dqn", "DQN (Eq. 10)")):
+    for label, name in (
+        ("tcb", "TCB-DQN (Eq. 10)"),
+        ("dqn", "DQN (Eq. 10)"),
+        ("tcb_stable", "TCB-DQN, stable learner"),
+    ):
         runs = [rows_of[r["name"]] for r in _by(results, "robustness", label)]
         if runs:
             best = np.stack([np.maximum.accumulate(r["progress"]) for r in runs])
