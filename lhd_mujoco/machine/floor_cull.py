@@ -139,8 +139,8 @@ class FloorCull:
         self.per_cell = 1.0 / np.array(field.spacing)
         self.low, self.high = 0, np.array(field.shape[::-1]) + 1  # (cols, rows)
         self.stride = np.array([1.0, field.shape[1] + 2.0])  # (col, row) -> flat index
-        bodies = model.geom_bodyid[self.ids]
-        self.bodies, self.body_of = np.unique(bodies, return_inverse=True)
+        bodies, self.body_of = np.unique(model.geom_bodyid[self.ids], return_inverse=True)
+        self.body_list = bodies.tolist()  # each geom's body is body_list[body_of[geom]]
         # the farthest a point within a geom's reach lies from its body's origin [m]
         self.arm = np.linalg.norm(model.geom_pos[self.ids], axis=1) + self.reach
         self.timestep = float(model.opt.timestep)
@@ -155,8 +155,7 @@ class FloorCull:
         self.table = table
         self.planes = table.plane.reshape(-1, 4)
         self.culled = np.zeros(len(self.ids), dtype=bool)
-        self.body_list = self.bodies.tolist()
-        self._velocity = np.zeros((len(self.bodies), 6))  # each body's (turn, linear)
+        self._velocity = np.zeros((len(self.body_list), 6))  # each body's (turn, linear)
         self.active = True
 
     def update(self, model: mujoco.MjModel, data: mujoco.MjData, horizon: float) -> None:
