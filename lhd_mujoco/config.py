@@ -120,6 +120,11 @@ class RadarCfg:
     traces are volumes, not planes. () = one fan (the paper rows). A real scan holds things
     at bucket height that one fan passes under (cast only by ``Radar.cast``; not with
     ``SimCfg.radar_sensors``)."""
+    noise: float = 0.0
+    """Standard deviation [m] of Gaussian noise on every ray's measured distance, drawn afresh at
+    each reading from the environment's seeded generator (a real rangefinder's range noise; a
+    randomisation for policies meant to carry over to other tunnels). Only hits are perturbed,
+    never below 0. 0 = exact distances (the paper)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -118,3 +118,47 @@ def test_network_study_quick_mode_writes_its_report(tmp_path) -> None:
     network_main(out, quick=True, jobs=1, ray_address=None, log=logs.append)
     assert any("cached" in line for line in logs)
     assert json.loads((out / "network_dispatch.json").read_text()) == data
+
+
+def _scans_present(*scenarios: str) -> bool:
+    from lhd_mujoco.envs.scenario import scan_path, scenario_config
+
+    return all(scan_path(scenario_config(n).tunnel.partition(":")[2]).is_file() for n in scenarios)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(
+    not _scans_present("jinchuan_mine", "jinchuan_drift"), reason="the real scans are not present"
+)
+def test_routes_study_quick_mode_writes_its_report(tmp_path) -> None:
+    """``lhd experiment routes --quick``: one seed of a few episodes of ``tcb_dqn_any_route``,
+    judged greedily on every mine-map route it did not train on and beside the scripted
+    agent on the same routes; its report, figure and JSON written aside and moved into
+    place (slow: about 5 minutes, the mine map's routes)."""
+    import json
+
+    from lhd_mujoco.cli.experiment import routes_main
+    from lhd_mujoco.envs.scenario import route_configs
+    from lhd_mujoco.learning.experiment import load_experiment
+    from lhd_mujoco.studies.any_route import EVAL_ROUTES, EXPERIMENT, results_section
+
+    trained = load_experiment(EXPERIMENT).env.routes
+    unseen = [r.description for r in route_configs([EVAL_ROUTES]) if r not in trained]
+    assert 0 < len(unseen) < len(route_configs([EVAL_ROUTES]))
+    out = tmp_path / "docs"
+    path = routes_main(out, quick=True, jobs=1, ray_address=None, log=lambda *_: None)
+    text = path.read_text()
+    assert path.name == "any_route.md" and "lhd experiment routes --quick" in text
+    data = json.loads((out / "any_route.json").read_text())
+    (seed,) = data["seeds"]
+    assert seed["episodes"] == 4
+    assert sorted(d["route"] for d in seed["unseen"]) == sorted(unseen)  # in the eval's order
+    assert [d["route"] for d in data["scripted"]] == unseen
+    assert {d["outcome"] for d in seed["unseen"]} <= {"goal", "crash", "time out"}
+    assert len(seed["seen_synthetic"]) == 30
+    assert (out / "figures" / "any_route.png").stat().st_size > 5000
+    assert not list(tmp_path.glob(".docs.tmp*"))
+    goals = sum(d["outcome"] == "goal" for d in seed["unseen"])
+    section = results_section(out)  # what docs/results.md says of it
+    assert f"| 0 | {goals} of {len(unseen)} |" in section and "any_route.md" in section
+    assert "Not run yet" in results_section(tmp_path)

@@ -187,3 +187,34 @@ def test_radar_config_sets_the_fans() -> None:
     assert radar.cast(m, d).d_front == pytest.approx(8.0)
     with pytest.raises(ValueError, match="does not match"):
         Radar(m, RadarCfg())
+
+
+def test_radar_noise_perturbs_the_hits_only_as_its_generator_draws() -> None:
+    """``RadarCfg.noise``: Gaussian noise of that standard deviation on every hit's distance
+    (the side fans and the forward-looking rays against the drift's walls), none on the rays
+    that see nothing (the front fan down a long drift), the same for the same generator
+    state; without a generator or with noise 0, the exact distances."""
+    m = build_scene(straight_drift(length=60.0, width=5.0), Pose(20.0, 0.4, 0.0))
+    d = fresh(m)
+    exact_cfg = RadarCfg(lookahead_range=6.0)
+    exact = Radar(m, exact_cfg).cast(m, d)
+    noisy = Radar(m, RadarCfg(lookahead_range=6.0, noise=0.05))
+    assert noisy.cast(m, d).dist[C.RADAR_LEFT] == pytest.approx(exact.dist[C.RADAR_LEFT])
+    quiet = Radar(m, exact_cfg).cast(m, d, np.random.default_rng(0))
+    assert quiet.dist[C.RADAR_LEFT] == pytest.approx(exact.dist[C.RADAR_LEFT])
+    a = noisy.cast(m, d, np.random.default_rng(7))
+    b = noisy.cast(m, d, np.random.default_rng(7))
+    for name in (C.RADAR_LEFT, C.RADAR_RIGHT):
+        np.testing.assert_array_equal(a.dist[name], b.dist[name])
+    assert a.lookahead == b.lookahead and a.lookahead != exact.lookahead
+    assert np.isnan(exact.dist[C.RADAR_FRONT]).all() and np.isnan(a.dist[C.RADAR_FRONT]).all()
+    rng = np.random.default_rng(1)
+    errors = np.concatenate(
+        [
+            noisy.cast(m, d, rng).dist[name] - exact.dist[name]
+            for _ in range(60)
+            for name in (C.RADAR_LEFT, C.RADAR_RIGHT)
+        ]
+    )
+    assert np.isfinite(errors).all()
+    assert abs(errors.mean()) < 0.01 and errors.std() == pytest.approx(0.05, rel=0.1)

@@ -126,3 +126,39 @@ def test_route_task_tells_the_turn_at_the_next_junction(route_dir) -> None:
             to_goal = math.remainder(route.heading_at(route.length) - heading, math.tau)
             assert obs[i_exit] == pytest.approx(to_goal, abs=1e-4)
     assert kinds == {"left": 4, "right": 4, "straight": 4}  # cycle: each route once
+
+
+def test_route_track_task_tells_the_bearing_of_the_route_ahead() -> None:
+    """``tcb_route_track``: the ``tcb_route`` states and the bearing of the route point
+    ``ROUTE_LOOKAHEAD`` m ahead of the front axle's nearest one, relative to the front frame's
+    heading: on the straight drift's route along y = 0, from starts off the centre line and
+    turned (start noise) and while driving, atan2(-y, lookahead) - heading in closed form."""
+    import math
+
+    from lhd_mujoco.envs.tasks import ROUTE_LOOKAHEAD
+
+    cfg = make_config(
+        scenario="procedural_straight",
+        action_set="tcb_route_track",
+        start_noise=0.5,
+        start_yaw_noise=8.0,
+    )
+    env = make_env(cfg, "tcb_dqn")
+    lhd = inner(env)
+    names = lhd.observation_names()
+    route_only = make_env(dataclasses.replace(cfg, action_set="tcb_route"), "tcb_dqn")
+    assert names[:-1] == inner(route_only).observation_names()
+    assert names[-1] == "route_bearing"
+    bearings = []
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(3):
+            x, y = lhd.front_axle()
+            heading = lhd.handles.front_heading(lhd.data)
+            expected = math.remainder(math.atan2(-y, ROUTE_LOOKAHEAD) - heading, math.tau)
+            assert obs[-1] == pytest.approx(expected, abs=1e-5)
+            bearings.append(expected)
+            obs, _, term, trunc, _ = env.step(1)
+            if term or trunc:
+                break
+    assert np.ptp(bearings) > math.radians(5)  # the starts differ: a constant would fail

@@ -225,3 +225,30 @@ def test_evaluate_on_a_folder_of_routes(finished: Run, tmp_path) -> None:
     assert s["routes_at_goal"] == sum(all(v) for v in report.by_route().values())
     assert "routes at the goal" in "\n".join(report.lines())
     assert (finished.root / "eval_box_routes" / "eval.json").is_file()
+
+
+def test_evaluate_on_the_unseen_routes_of_a_folder(tmp_path) -> None:
+    """``lhd eval RUN --scenario FOLDER --unseen``: only the routes of the folder the run did
+    not train on, written to ``eval_<folder>_unseen/``; a folder it trained on in full, or
+    ``--unseen`` without a folder, is refused."""
+    routes = tmp_path / "box_routes"
+    routes.mkdir()
+    base = (Path(__file__).parents[1] / "configs/scenarios/procedural_crossing.toml").read_text()
+    for i, y in enumerate((0.0, 0.4, -0.4)):
+        text = base.replace("description = ", f'description = "start y {y}" #', 1)
+        (routes / f"r{i}.toml").write_text(
+            text.replace("start = { xy = [9.0, 0.0]", f"start = {{ xy = [9.0, {y}]")
+        )
+    trained = [str(routes / "r0.toml"), str(routes / "r2.toml")]
+    cfg = load_experiment("tcb_dqn_procedural", [*QUICK, f"env.routes={trained!r}"])
+    run = train(cfg, tmp_path / "run", progress=False)
+    report = evaluate(run.root, record=False, progress=False, scenario=str(routes), unseen=True)
+    assert [e["route"] for e in report.episodes] == ["start y 0.4"]
+    assert (run.root / "eval_box_routes_unseen" / "eval.json").is_file()
+    seen = tmp_path / "seen"
+    seen.mkdir()
+    (seen / "r0.toml").write_text((routes / "r0.toml").read_text())
+    with pytest.raises(ValueError, match="trained on every route here"):
+        evaluate(run.root, record=False, progress=False, scenario=str(seen), unseen=True)
+    with pytest.raises(ValueError, match="give a folder of routes"):
+        evaluate(run.root, record=False, progress=False, unseen=True)

@@ -1,6 +1,8 @@
 """``lhd experiment paper``: run the paper's studies (``lhd_mujoco.studies.paper``) and write
 their report (``lhd_mujoco.studies.paper_report``); ``lhd experiment network``: the seeds of
-TCB-DQN told its route on the network (``lhd_mujoco.studies.network``)."""
+TCB-DQN told its route on the network (``lhd_mujoco.studies.network``); ``lhd experiment
+routes``: the seeds of one policy for any route, judged on unseen mine-map routes
+(``lhd_mujoco.studies.any_route``)."""
 
 from __future__ import annotations
 
@@ -11,12 +13,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 from lhd_mujoco import paths
-from lhd_mujoco.studies import network
+from lhd_mujoco.studies import any_route, network
 from lhd_mujoco.studies.paper import Plan, plan_runs, run_all
 from lhd_mujoco.studies.paper_report import write_report
 
 #: ``lhd experiment network``: the paper's budget on the network, and quick mode's.
 NETWORK_EPISODES, NETWORK_QUICK_EPISODES = 2000, 4
+#: ``lhd experiment routes``: episodes per seed, quick mode's, and the seeds by default.
+ROUTES_EPISODES, ROUTES_QUICK_EPISODES, ROUTES_SEEDS = 3000, 4, 2
 
 
 def main(
@@ -74,6 +78,34 @@ def network_main(
     )
 
 
+def routes_main(
+    out_dir: Path,
+    quick: bool,
+    jobs: int | None,
+    ray_address: str | None,
+    seeds: int = ROUTES_SEEDS,
+    log: Callable[[str], None] = print,
+) -> Path:
+    """Run the any-route seeds and write ``out_dir/any_route.md`` (returns its path)."""
+    t0 = time.perf_counter()
+    seeds = 1 if quick else seeds
+    specs = any_route.plan_runs(seeds, ROUTES_QUICK_EPISODES if quick else ROUTES_EPISODES)
+    results, where = _run("routes", specs, out_dir, quick, jobs, ray_address, log)
+    return _write_aside(
+        out_dir,
+        lambda tmp: any_route.write_report(
+            results,
+            tmp,
+            runtime=time.perf_counter() - t0,
+            command=_command("routes", quick, ray_address, seeds, ROUTES_SEEDS),
+            where=where,
+            quick=quick,
+            log=log,
+        ),
+        log,
+    )
+
+
 def _run(
     which: str,
     specs: list,
@@ -114,11 +146,11 @@ def _write_aside(out_dir: Path, write: Callable[[Path], Path], log: Callable[[st
     return out_dir / report.name
 
 
-def _command(which: str, quick: bool, ray: str | None, seeds: int) -> str:
+def _command(which: str, quick: bool, ray: str | None, seeds: int, default: int = 5) -> str:
     cmd = f"tools/run lhd experiment {which}"
     if quick:
         cmd += " --quick"
-    if seeds != 5 and not quick:
+    if seeds != default and not quick:
         cmd += f" --seeds {seeds}"
     if ray:
         cmd += f" --ray {ray}"

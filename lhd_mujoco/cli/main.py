@@ -128,6 +128,7 @@ def _eval(args: argparse.Namespace) -> int:
             record=not args.no_record,
             scenario=args.scenario,
             machine=args.machine,
+            unseen=args.unseen,
         )
     except (ValueError, FileNotFoundError) as e:
         return _fail("eval", str(e))
@@ -138,6 +139,7 @@ def _eval(args: argparse.Namespace) -> int:
     if args.scenario:
         folder = Path(args.scenario)
         where = f"eval_{folder.resolve().name if folder.is_dir() else folder.stem}"
+        where += "_unseen" if args.unseen else ""
     where += f"_{args.machine}" if args.machine else ""
     print(f"\nwritten: {Path(args.run) / where}")
     return 0
@@ -184,10 +186,10 @@ def _drive(args: argparse.Namespace) -> int:
 
 def _experiment(args: argparse.Namespace) -> int:
     from lhd_mujoco.cli.experiment import main as paper
-    from lhd_mujoco.cli.experiment import network_main
+    from lhd_mujoco.cli.experiment import network_main, routes_main
     from lhd_mujoco.recording.runs import RunLockedError
 
-    studies = {"paper": paper, "network": network_main}
+    studies = {"paper": paper, "network": network_main, "routes": routes_main}
     if args.which not in studies:
         return _fail("experiment", f"unknown experiment {args.which!r} ({', '.join(studies)})")
     out = (
@@ -195,10 +197,9 @@ def _experiment(args: argparse.Namespace) -> int:
         if args.out
         else (paths.RUNS_DIR / f"{args.which}-quick" if args.quick else paths.REPO_DIR / "docs")
     )
+    seeds = {} if args.seeds is None else {"seeds": args.seeds}
     try:
-        studies[args.which](
-            out, quick=args.quick, jobs=args.jobs, ray_address=args.ray, seeds=args.seeds
-        )
+        studies[args.which](out, quick=args.quick, jobs=args.jobs, ray_address=args.ray, **seeds)
     except (ValueError, FileNotFoundError, RunLockedError) as e:
         return _fail("experiment", str(e))
     except OSError as e:
@@ -307,6 +308,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the policy on another scenario (a bundled name or a TOML file) or a folder of "
         "them (a route set, `lhd scenario routes`) -> eval_<name>/",
     )
+    ev.add_argument(
+        "--unseen",
+        action="store_true",
+        help="with a folder of routes: only those the run did not train on -> eval_<name>_unseen/",
+    )
     _add_machine(ev)  # another machine class than the run trained with -> eval[_<scenario>]_<name>/
     ev.set_defaults(func=_eval)
 
@@ -323,12 +329,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     ex = sub.add_parser(
         "experiment",
-        help="reproduce the paper's experiments (paper: docs/results.md) or TCB-DQN told its "
-        "route on the network (network: docs/network_dispatch.md)",
+        help="reproduce the paper's experiments (paper: docs/results.md), TCB-DQN told its "
+        "route on the network (network: docs/network_dispatch.md) or one policy for any route "
+        "(routes: docs/any_route.md)",
     )
-    ex.add_argument("which", choices=["paper", "network"])
+    ex.add_argument("which", choices=["paper", "network", "routes"])
     ex.add_argument("--quick", action="store_true", help="one seed, a few episodes")
-    ex.add_argument("--seeds", type=int, default=5)
+    ex.add_argument("--seeds", type=int, default=None, help="default 5 (routes: 2)")
     ex.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
     ex.add_argument(
         "--ray",

@@ -10,6 +10,8 @@ environment never branches on the set's name.
 * ``tcb_route``: the ``tcb_hold`` actions; the ``tcb`` states (no mid point), the route's
   turn at the next junction [rad], the heading of its exit drift relative to the machine's
   [rad] and the distance to the junction [m] (one policy for any route);
+* ``tcb_route_track``: the ``tcb_route`` actions and states and the bearing of the route a few
+  metres ahead relative to the machine's heading [rad] (a loader that localises on its map);
 * ``rich``: forward, backward, left, right, hold; states [v, γ, D_l, D_r, D_front, D_f,
   heading error and distance to the next route node, (D_m)] then every radar ray as a share of
   its detection range (1 = nothing);
@@ -35,6 +37,7 @@ if TYPE_CHECKING:  # typing only: the environment imports this module
     from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 
 MAX_DISTANCE = 1000.0  # [m] upper bound of distance observations
+ROUTE_LOOKAHEAD = 4.0  # [m] along the route: the point whose bearing tcb_route_track reports
 
 
 class Task:
@@ -85,6 +88,7 @@ class Task:
             "heading_to_next_node": math.pi,
             "next_turn": math.pi / 2,
             "exit_heading": math.pi / 2,
+            "route_bearing": math.pi / 4,
         }
         names = self.observation_names()
         scale = [typical.get(n, 1.0 if n.startswith("radar_") else 20.0) for n in names]
@@ -100,7 +104,7 @@ class Task:
                 lo.append(-vmax), hi.append(vmax)
             elif name == "articulation":
                 lo.append(-gmax), hi.append(gmax)
-            elif name in ("heading_to_next_node", "next_turn", "exit_heading"):
+            elif name in ("heading_to_next_node", "next_turn", "exit_heading", "route_bearing"):
                 lo.append(-math.pi), hi.append(math.pi)
             elif name.startswith("radar_"):
                 lo.append(0.0), hi.append(1.0)
@@ -199,6 +203,31 @@ class TcbRouteTask(TcbHoldTask):
         return [*obs, turn, exit_heading, ahead]
 
 
+class TcbRouteTrackTask(TcbRouteTask):
+    """``tcb_route`` for a loader that also localises on its map (as automated LHDs do against
+    their scans): one more state, the bearing of the route point ``ROUTE_LOOKAHEAD`` m ahead of
+    the front axle's nearest route point, relative to the front frame's heading [rad, positive
+    left]. Where ``tcb_route`` says how much of the turn is left, this says where the drift the
+    route takes lies right now, whatever the junction's shape (what a pure-pursuit driver
+    steers by; the radar states still say how close the walls are)."""
+
+    name = "tcb_route_track"
+
+    def observation_names(self) -> list[str]:
+        return [*super().observation_names(), "route_bearing"]
+
+    def observation(self) -> list[float]:
+        env = self.env
+        bearing = 0.0
+        route = env.scenario.route
+        if route is not None:
+            xy = env.front_axle()
+            dx, dy = route.position(route.project(xy) + ROUTE_LOOKAHEAD)[:2] - xy
+            heading = env.handles.front_heading(env.data)
+            bearing = math.remainder(math.atan2(dy, dx) - heading, math.tau)
+        return [*super().observation(), bearing]
+
+
 class RichTask(Task):
     name = "rich"
     actions = (Action.FORWARD, Action.BACKWARD, Action.LEFT, Action.RIGHT, None)
@@ -260,5 +289,6 @@ class CommandTask(RichTask):
 
 
 TASKS: dict[str, type[Task]] = {
-    t.name: t for t in (DqnTask, TcbTask, TcbHoldTask, TcbRouteTask, RichTask, CommandTask)
+    t.name: t
+    for t in (DqnTask, TcbTask, TcbHoldTask, TcbRouteTask, TcbRouteTrackTask, RichTask, CommandTask)
 }

@@ -281,7 +281,7 @@ class LhdTunnelEnv(gym.Env):
         mujoco.mj_step(m, d, nstep=round(SETTLE_TIME / m.opt.timestep))
         self._follow_tiles()
         self.start_xy = self.front_axle()
-        self.reading = self.radar.cast(m, d)
+        self.reading = self.radar.cast(m, d, self.np_random)
         self.steps = 0
         self._mid_paid = False
         if self.render_mode == "human":
@@ -331,7 +331,7 @@ class LhdTunnelEnv(gym.Env):
                 break
         self.steps += 1
         m, d = self.model, self.data
-        self.reading = self.radar.cast(m, d)
+        self.reading = self.radar.cast(m, d, self.np_random)
         articulation = h.articulation(d)
         facts = StepFacts(
             start_before=start_before,

@@ -140,12 +140,14 @@ def evaluate(
     progress: bool = True,
     scenario: str | None = None,
     machine: str | None = None,
+    unseen: bool = False,
 ) -> EvalReport:
     """Run the greedy policy of the run in ``root``; writes ``eval/`` there (``eval_<scenario>/``
     when ``scenario``, a bundled name, a TOML file or a folder of them (a route set:
     ``episodes`` per route, every route in turn), replaces what it trained on;
     ``..._<machine>`` when ``machine``, a preset name, replaces the machine it trained with).
-    ``episodes``: default 10 (1 per route of a folder)."""
+    ``episodes``: default 10 (1 per route of a folder). ``unseen``: of a folder, only the
+    routes the run did not train on (``eval_<folder>_unseen/``)."""
     from tqdm import tqdm
 
     run = Run(root)
@@ -155,11 +157,18 @@ def evaluate(
     q, meta = load_policy(run.policy)
     env_cfg = cfg.env
     out = run.root / "eval"
+    if unseen and (scenario is None or not Path(scenario).is_dir()):
+        raise ValueError("unseen routes: give a folder of routes as the scenario")
     if scenario is not None and Path(scenario).is_dir():
         routes = tuple(route_configs([scenario]))
+        out = run.root / f"eval_{Path(scenario).resolve().name}"
+        if unseen:
+            routes = tuple(r for r in routes if r not in cfg.env.routes)
+            if not routes:
+                raise ValueError(f"{scenario}: the run {run.root} trained on every route here")
+            out = out.with_name(f"{out.name}_unseen")
         env_cfg = dataclasses.replace(env_cfg, routes=routes, route_draw="cycle")
         episodes = (episodes or 1) * len(routes)
-        out = run.root / f"eval_{Path(scenario).resolve().name}"
     elif scenario is not None:
         env_cfg = dataclasses.replace(env_cfg, scenario=scenario_config(scenario), routes=())
         out = run.root / f"eval_{Path(scenario).stem}"

@@ -208,8 +208,17 @@ class Radar:
         rot = data.cam_xmat[cid].reshape(3, 3)
         return data.cam_xpos[cid].copy(), self.fans[name].dirs_cam @ rot.T
 
-    def cast(self, model: mujoco.MjModel, data: mujoco.MjData) -> RadarReading:
-        """Cast every ray now against the radar geom group (needs a current ``mj_kinematics``)."""
+    def cast(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        rng: np.random.Generator | None = None,
+    ) -> RadarReading:
+        """Cast every ray now against the radar geom group (needs a current ``mj_kinematics``).
+
+        With ``RadarCfg.noise`` > 0 and ``rng``, every hit's distance is perturbed by that
+        generator's Gaussian noise (the forward-looking rays' too)."""
+        noise = rng if self.cfg.noise > 0 else None
         raw = {}
         for name, fan in self.fans.items():
             origin, dirs = self.ray_frames(data, name)
@@ -234,13 +243,26 @@ class Radar:
                 )
                 near = np.where(dist >= 0.0, np.minimum(near, dist), near)  # -1: no hit
             raw[name] = np.where(np.isfinite(near), near, -1.0)
+            if noise is not None:
+                raw[name] = self._perturbed(raw[name], noise)
         reading = self._reading(raw)
         if self.cfg.lookahead_range > 0:
-            reading.lookahead = self._cast_lookahead(model, data)
+            reading.lookahead = self._cast_lookahead(model, data, noise)
         return reading
 
-    def _cast_lookahead(self, model: mujoco.MjModel, data: mujoco.MjData) -> tuple[float, float]:
-        """The left and right forward-looking rays (see the module docstring)."""
+    def _perturbed(self, d: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``d`` [m] (-1: no hit) with Gaussian noise of ``RadarCfg.noise`` on its hits."""
+        noisy = np.maximum(d + rng.normal(0.0, self.cfg.noise, d.shape), 0.0)
+        return np.where(d >= 0.0, noisy, d)
+
+    def _cast_lookahead(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        rng: np.random.Generator | None = None,
+    ) -> tuple[float, float]:
+        """The left and right forward-looking rays (see the module docstring), with noise
+        drawn from ``rng`` where given."""
         cfg = self.cfg
         ahead = -data.cam_xmat[self.cam_ids[C.RADAR_FRONT]].reshape(3, 3)[:, 2]  # front axis
         a = math.radians(cfg.lookahead_angle)
@@ -253,6 +275,8 @@ class Radar:
             d = mujoco.mj_ray(
                 model, data, data.cam_xpos[cid], ray, self._geomgroup, 1, -1, self._ray_geom
             )
+            if rng is not None:
+                d = float(self._perturbed(np.array([d]), rng)[0])
             out.append(d if 0.0 <= d < cfg.lookahead_range else math.nan)
         return out[0], out[1]
 
