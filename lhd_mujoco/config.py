@@ -503,6 +503,11 @@ class ExperimentCfg:
     learner runs every episode itself and learns during it (the paper's online DQN). W > 1: W
     episodes at a time in W worker processes with the weights of the round's start, their
     transitions learned in episode order after the round; deterministic for a seed and W."""
+    demo_episodes: int = 0
+    """Episodes of the scripted route agent (``lhd_mujoco.learning.demonstrations``) whose
+    transitions fill the replay memory before the first training episode (route action sets
+    only; seeded from the run's seed, after its training episodes' seeds). 0 = none (the
+    paper)."""
     eval_episodes: int = 10
     record: str = "file"
     """Rerun recording of training: file (runs/<name>/training.rrd), none, spawn or connect."""

@@ -244,7 +244,17 @@ def test_evaluate_on_the_unseen_routes_of_a_folder(tmp_path) -> None:
     run = train(cfg, tmp_path / "run", progress=False)
     report = evaluate(run.root, record=False, progress=False, scenario=str(routes), unseen=True)
     assert [e["route"] for e in report.episodes] == ["start y 0.4"]
-    assert (run.root / "eval_box_routes_unseen" / "eval.json").is_file()
+    assert report.folder == run.root / "eval_box_routes_unseen"
+    assert (report.folder / "eval.json").is_file()
+    # under other environment settings than the run's: the folder says which
+    moved = ("start_noise=0.3", "radar.noise=0.02")
+    noisy = evaluate(run.root, record=False, progress=False, scenario=str(routes), unseen=True,
+                     env_overrides=moved)  # fmt: skip
+    assert noisy.folder == run.root / "eval_box_routes_unseen_start_noise=0.3_radar.noise=0.02"
+    assert noisy.episodes[0]["route"] == "start y 0.4"
+    assert noisy.episodes[0]["progress"] != report.episodes[0]["progress"]  # it starts elsewhere
+    with pytest.raises(ValueError, match="evaluation overrides"):
+        evaluate(run.root, record=False, progress=False, env_overrides=("start_nois=0",))
     seen = tmp_path / "seen"
     seen.mkdir()
     (seen / "r0.toml").write_text((routes / "r0.toml").read_text())
@@ -252,3 +262,36 @@ def test_evaluate_on_the_unseen_routes_of_a_folder(tmp_path) -> None:
         evaluate(run.root, record=False, progress=False, scenario=str(seen), unseen=True)
     with pytest.raises(ValueError, match="give a folder of routes"):
         evaluate(run.root, record=False, progress=False, unseen=True)
+
+
+def test_demonstrations_fill_the_memory_before_training(tmp_path) -> None:
+    """``demo_episodes``: episodes of the scripted route agent fill the replay memory before
+    the first training episode, as transitions of the learner's own kind, without touching
+    its exploration schedule; seeded from the run's seed, so the same seed gives the same
+    curve; a run without a route action set is refused."""
+    from lhd_mujoco.envs.make import make_env
+    from lhd_mujoco.learning.demonstrations import fill_memory
+    from lhd_mujoco.learning.dqn import DQNAgent
+    from lhd_mujoco.learning.workers import EnvSpec
+
+    crossing = str(Path(__file__).parents[1] / "configs/scenarios/procedural_crossing.toml")
+    route = [*QUICK, "env.action_set='tcb_route_track'", f"env.routes={[crossing]!r}"]
+    cfg = load_experiment("tcb_dqn_procedural", [*route, "demo_episodes=2"])
+    env = make_env(cfg.env, cfg.algorithm)
+    spec = EnvSpec.of(env)
+    agent = DQNAgent(spec.n_inputs, spec.n_actions, cfg.dqn, cfg.seed, spec.observation_scale)
+    goals, stored = fill_memory(env, agent, [11, 12])
+    assert goals == 2  # pure pursuit's decisions drive the box crossing's route
+    m = agent.memory
+    assert m.size == stored > 2 and agent.decisions == 0
+    assert set(m.a[: m.size]) <= {0, 1, 2} and m.done[: m.size].sum() == 2  # two episodes end
+    a = train(cfg, tmp_path / "a", progress=False)
+    b = train(cfg, tmp_path / "b", progress=False)
+    assert rows_without_time(a) == rows_without_time(b)
+    plain = train(load_experiment("tcb_dqn_procedural", route), tmp_path / "c", progress=False)
+    assert [r["loss"] for r in rows_without_time(plain)] != [
+        r["loss"] for r in rows_without_time(a)
+    ]
+    refused = load_experiment("tcb_dqn_procedural", [*QUICK, "demo_episodes=2"])
+    with pytest.raises(ValueError, match="demo_episodes needs a route action set"):
+        train(refused, tmp_path / "d", progress=False)

@@ -129,19 +129,14 @@ def _eval(args: argparse.Namespace) -> int:
             scenario=args.scenario,
             machine=args.machine,
             unseen=args.unseen,
+            env_overrides=tuple(args.overrides),
         )
     except (ValueError, FileNotFoundError) as e:
         return _fail("eval", str(e))
     print("\n".join(report.lines()))
     print()
     print(report.table())
-    where = "eval"
-    if args.scenario:
-        folder = Path(args.scenario)
-        where = f"eval_{folder.resolve().name if folder.is_dir() else folder.stem}"
-        where += "_unseen" if args.unseen else ""
-    where += f"_{args.machine}" if args.machine else ""
-    print(f"\nwritten: {Path(args.run) / where}")
+    print(f"\nwritten: {report.folder}")
     return 0
 
 
@@ -299,6 +294,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("eval", help="run a trained policy greedily and report")
     ev.add_argument("run", help="run folder (runs/<name>)")
+    ev.add_argument(
+        "overrides",
+        nargs="*",
+        metavar="KEY=VALUE",
+        help="evaluate under other environment settings than the run's (env keys without the "
+        "env. prefix), e.g. start_noise=0 radar.noise=0",
+    )
     ev.add_argument(
         "--episodes", type=int, default=None, help="default 10 (1 per route of a folder)"
     )

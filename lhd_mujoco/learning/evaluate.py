@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lhd_mujoco.config import to_dict
+from lhd_mujoco.config import EnvCfg, apply_overrides, from_dict, to_dict
 from lhd_mujoco.envs.make import action_names, for_episode, inner, make_env
 from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.envs.scenario import route_configs, scenario_config
@@ -73,6 +73,8 @@ def path_length(log: EpisodeLog) -> float:
 class EvalReport:
     run: str
     episodes: list[dict[str, Any]]
+    folder: Path | None = None
+    """Where the evaluation was written (``eval.json``, ``eval.md``, ``episodes/``)."""
 
     @property
     def summary(self) -> dict[str, float]:
@@ -141,13 +143,16 @@ def evaluate(
     scenario: str | None = None,
     machine: str | None = None,
     unseen: bool = False,
+    env_overrides: tuple[str, ...] = (),
 ) -> EvalReport:
     """Run the greedy policy of the run in ``root``; writes ``eval/`` there (``eval_<scenario>/``
     when ``scenario``, a bundled name, a TOML file or a folder of them (a route set:
     ``episodes`` per route, every route in turn), replaces what it trained on;
     ``..._<machine>`` when ``machine``, a preset name, replaces the machine it trained with).
     ``episodes``: default 10 (1 per route of a folder). ``unseen``: of a folder, only the
-    routes the run did not train on (``eval_<folder>_unseen/``)."""
+    routes the run did not train on (``eval_<folder>_unseen/``). ``env_overrides``:
+    ``key=value`` settings of the environment to evaluate under instead of the run's (its
+    ``env.`` keys without the prefix, e.g. ``start_noise=0``; the folder's name gets them)."""
     from tqdm import tqdm
 
     run = Run(root)
@@ -156,6 +161,9 @@ def evaluate(
         raise FileNotFoundError(f"{run.root}: the run has no policy.pt yet (is it finished?)")
     q, meta = load_policy(run.policy)
     env_cfg = cfg.env
+    if env_overrides:
+        tree = apply_overrides(to_dict(env_cfg), list(env_overrides))
+        env_cfg = from_dict(EnvCfg, tree, where=f"{run.root}: evaluation overrides")
     out = run.root / "eval"
     if unseen and (scenario is None or not Path(scenario).is_dir()):
         raise ValueError("unseen routes: give a folder of routes as the scenario")
@@ -176,6 +184,8 @@ def evaluate(
     if machine is not None:
         env_cfg = dataclasses.replace(env_cfg, lhd=preset(machine))
         out = out.with_name(f"{out.name}_{machine}")
+    if env_overrides:
+        out = out.with_name("_".join([out.name, *(o.replace(" ", "") for o in env_overrides)]))
     env = make_env(env_cfg, cfg.algorithm)
     lhd = inner(env)
     names = action_names(env)
@@ -230,7 +240,7 @@ def evaluate(
                 }
             )
             log.save(out / "episodes" / f"episode_{i:05d}.json")
-    report = EvalReport(cfg.name, rows)
+    report = EvalReport(cfg.name, rows, out)
     atomic_write_json(out / "eval.json", {"summary": report.summary, "episodes": rows}, indent=2)
     atomic_write_text(out / "eval.md", "\n".join(report.lines()) + "\n\n" + report.table() + "\n")
     return report

@@ -33,6 +33,7 @@ from lhd_mujoco import paths
 from lhd_mujoco.config import ExperimentCfg, to_dict
 from lhd_mujoco.envs.make import action_names, for_episode, make_env
 from lhd_mujoco.envs.rollout import rollout
+from lhd_mujoco.learning.demonstrations import ROUTE_SETS, fill_memory
 from lhd_mujoco.learning.dqn import DQNAgent, QNetwork
 from lhd_mujoco.learning.workers import EnvSpec, WorkerPool, episode_row, resolve_workers
 from lhd_mujoco.recording.episode import EpisodeLog
@@ -227,6 +228,11 @@ def train(
     run = Run(root or paths.RUNS_DIR / cfg.name)
     if resume:
         cfg = run.experiment()
+    if cfg.demo_episodes and cfg.env.action_set not in ROUTE_SETS:
+        raise ValueError(
+            f"{cfg.name}: demo_episodes needs a route action set ({', '.join(ROUTE_SETS)}), "
+            f"not {cfg.env.action_set!r}"
+        )
     # the lock is held to the end: a second trainer on this folder is refused; ``procs`` holds
     # the worker processes, if any
     with run.lock(), contextlib.ExitStack() as procs:
@@ -262,6 +268,16 @@ def train(
         agent = DQNAgent(spec.n_inputs, spec.n_actions, cfg.dqn, cfg.seed, spec.observation_scale)
         if state is not None:
             agent.load_state_dict(state["agent"])
+        elif cfg.demo_episodes:
+            demo_env = env if pool is None else make_env(cfg.env, cfg.algorithm)
+            seeds = [episode_seed(cfg, cfg.episodes + i) for i in range(cfg.demo_episodes)]
+            goals, stored = fill_memory(demo_env, agent, seeds)
+            if progress:
+                print(
+                    f"{cfg.name}: {len(seeds)} scripted episodes ({goals} at the goal), "
+                    f"{stored} transitions in the replay memory",
+                    file=sys.stderr,
+                )
         writer = SummaryWriter(str(run.tb), purge_step=start if start else None)
         start_decision = 0
         if target == run.recording:

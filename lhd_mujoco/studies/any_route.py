@@ -4,7 +4,8 @@ on, written up in ``docs/any_route.md`` with a figure and ``any_route.json``.
 
 Per seed: goals per 500 training episodes and in the last 100; the final greedy policy on the
 unseen routes of the mine map (``lhd eval RUN --scenario configs/routes/jinchuan_mine_map
---unseen``, one episode a route, with the config's start and radar noise) and on the routes
+--unseen start_noise=0 start_yaw_noise=0``, one episode a route from its start, with the
+config's radar noise; once more with the training's start noise) and on the synthetic routes
 it trained on. Beside them, what the TCB decisions can reach at all on the same routes: a
 scripted agent that decides as pure pursuit would (:func:`scripted_drive`).
 """
@@ -14,7 +15,6 @@ from __future__ import annotations
 import collections
 import dataclasses
 import json
-import math
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -24,16 +24,15 @@ import numpy as np
 
 from lhd_mujoco import paths
 from lhd_mujoco.config import ExperimentCfg
-from lhd_mujoco.control.pursuit import PurePursuit
 from lhd_mujoco.envs.make import inner, make_env
+from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.envs.scenario import resolve_scenario, route_configs
-from lhd_mujoco.envs.tasks import ROUTE_LOOKAHEAD
+from lhd_mujoco.learning.demonstrations import ROUTE_SETS, ScriptedRouteAgent
 from lhd_mujoco.learning.evaluate import evaluate
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.runs import Run
 from lhd_mujoco.studies.paper import RunSpec, load_rows, versions
 from lhd_mujoco.tunnel.topology import RouteGraph
-from lhd_mujoco.util.polyline import Polyline
 
 EXPERIMENT = "tcb_dqn_any_route"
 #: The routes it is judged on: every route between the mine map's drift ends.
@@ -41,10 +40,10 @@ EVAL_ROUTES = "configs/routes/jinchuan_mine_map"
 #: The synthetic route sets it trains on (reported as seen routes).
 TRAINED_SETS = ("configs/routes/intersection", "configs/routes/network")
 BLOCK = 500  # episodes per column of the per-block counts
-#: The scripted agent holds the articulation while pure pursuit's target is this close [rad].
-HOLD_WITHIN = math.radians(10.0)
-DECREASE, INCREASE, HOLD = 0, 1, 2  # the tcb_route(_track) actions
-ROUTE_SETS = ("tcb_route", "tcb_route_track")
+#: The greedy drives start where each route's scenario says (the training's start noise is a
+#: randomisation, not part of the route); the radar noise stays (a property of the sensor).
+EXACT_START = ("start_noise=0", "start_yaw_noise=0")
+DRIVES = ("unseen", "unseen_start_noise", "seen_synthetic")  # the greedy drives of a seed
 OUTCOME_COLOURS = {"goal": "tab:green", "crash": "tab:red", "time out": "tab:orange"}
 
 
@@ -57,31 +56,21 @@ def plan_runs(seeds: int, episodes: int) -> list[RunSpec]:
 
 def scripted_drive(cfg: ExperimentCfg, log: Callable[[str], None] | None = None) -> list[dict]:
     """What the route-conditioned TCB's decisions can reach at all: every route of
-    ``cfg.env.routes`` once, without start noise, by an agent that decides where the TCB gives
-    it control as a route follower would (pure pursuit's articulation towards the route
-    ``ROUTE_LOOKAHEAD`` m ahead, rounded to the actions: hold within ``HOLD_WITHIN``, else
-    decrease / increase); the wall-follower, the hand-over and the radar (its noise too) are
-    the experiment's. A route it does not drive is one the learner cannot be asked to drive
-    with these actions. Returns each route's ``route``, ``outcome`` and where the front axle
-    ended (``xy`` [m])."""
+    ``cfg.env.routes`` once, from its start (no start noise), driven by
+    :class:`~lhd_mujoco.learning.demonstrations.ScriptedRouteAgent` with the experiment's
+    wall-follower, hand-over and radar (its noise too). A route it does not drive is one the
+    learner cannot be asked to drive with these actions. Returns each route's ``route``,
+    ``outcome`` and where the front axle ended (``xy`` [m])."""
     if cfg.env.action_set not in ROUTE_SETS or not cfg.env.routes:
         raise ValueError(f"{cfg.name}: needs env.action_set in {ROUTE_SETS} and env.routes")
     env_cfg = dataclasses.replace(cfg.env, route_draw="cycle", start_noise=0.0, start_yaw_noise=0.0)
     env = make_env(env_cfg, cfg.algorithm)
+    agent = ScriptedRouteAgent(env)
     out = []
     for seed in range(len(env_cfg.routes)):  # cycle: route `seed`
-        _, info = env.reset(seed=seed)
+        ep = rollout(env, agent, seed)
         lhd = inner(env)
-        path = Polyline(lhd.scenario.route.points[:, :2])
-        pursuit = PurePursuit(path, lhd.cfg.lhd, ROUTE_LOOKAHEAD)
-        done = bool(info.get("episode_over", False))
-        while not done:
-            target = pursuit.articulation(lhd.front_axle(), lhd.handles.front_heading(lhd.data))
-            error = target - lhd.handles.articulation_command(lhd.data)
-            action = HOLD if abs(error) < HOLD_WITHIN else INCREASE if error > 0 else DECREASE
-            _, _, terminated, truncated, info = env.step(action)
-            done = terminated or truncated
-        outcome = "goal" if info.get("is_success") else "crash" if info["crashed"] else "time out"
+        outcome = "goal" if ep.success else "crash" if ep.crashed else "time out"
         xy = [round(float(v), 1) for v in lhd.front_axle()]
         out.append({"route": lhd.scenario.cfg.description, "outcome": outcome, "xy": xy})
         if log is not None and outcome != "goal":
@@ -94,10 +83,19 @@ def _outcome(e: dict[str, Any]) -> str:
     return "goal" if e["success"] else "crash" if e["crash"] else "time out"
 
 
-def _greedy(root: Path, scenario: str, unseen: bool = False) -> list[dict[str, Any]]:
-    report = evaluate(root, record=False, progress=False, scenario=scenario, unseen=unseen)
-    folder = Path(scenario).resolve().name + ("_unseen" if unseen else "")
-    episodes = root / f"eval_{folder}" / "episodes"
+def _greedy(
+    root: Path, scenario: str, unseen: bool = False, overrides: tuple[str, ...] = ()
+) -> list[dict[str, Any]]:
+    report = evaluate(
+        root,
+        record=False,
+        progress=False,
+        scenario=scenario,
+        unseen=unseen,
+        env_overrides=overrides,
+    )
+    assert report.folder is not None
+    episodes = report.folder / "episodes"
     return [
         {
             "route": e["route"],
@@ -114,8 +112,14 @@ def seed_summary(root: Path, seed: int) -> dict[str, Any]:
     rows = load_rows(str(root))
     goal = rows["success"].astype(bool)
     n = len(goal)
-    mine = _greedy(root, str(paths.REPO_DIR / EVAL_ROUTES), unseen=True)
-    seen = [d for s in TRAINED_SETS for d in _greedy(root, str(paths.REPO_DIR / s))]
+    folder = str(paths.REPO_DIR / EVAL_ROUTES)
+    mine = _greedy(root, folder, unseen=True, overrides=EXACT_START)
+    noisy = _greedy(root, folder, unseen=True)
+    seen = [
+        d
+        for s in TRAINED_SETS
+        for d in _greedy(root, str(paths.REPO_DIR / s), overrides=EXACT_START)
+    ]
     return {
         "seed": seed,
         "episodes": n,
@@ -123,6 +127,7 @@ def seed_summary(root: Path, seed: int) -> dict[str, Any]:
         "goals_last100": int(goal[-100:].sum()),
         "wall_s": float(rows["wall_time"].sum()) if n else 0.0,
         "unseen": mine,
+        "unseen_start_noise": noisy,
         "seen_synthetic": seen,
         "trained_routes": len(Run(root).experiment().env.routes),
     }
@@ -168,22 +173,26 @@ def write_report(
     )
     md.append(
         f"Judged on the {n_unseen} routes of `{EVAL_ROUTES}` it did not train on (`lhd eval "
-        f"RUN --scenario {EVAL_ROUTES} --unseen`: one greedy episode a route, with the "
-        "config's start and radar noise). The scripted agent decides as pure pursuit would "
-        "where the TCB gives control (no start noise): what these actions can reach at all; it "
-        f"drives {count(scripted)} of the {n_unseen}.\n"
+        f"RUN --scenario {EVAL_ROUTES} --unseen {' '.join(EXACT_START)}`: one greedy episode "
+        "a route from the route's start, with the config's radar noise; and once more with "
+        "the training's start noise as well, without those overrides). The scripted agent "
+        "decides as pure pursuit would where the TCB gives control, from the same starts: "
+        f"what these actions can reach at all; it drives {count(scripted)} of the "
+        f"{n_unseen}.\n"
     )
     head = f"| seed | goals per {BLOCK} training episodes | goals in the last 100 | unseen "
-    head += "mine-map routes at the goal | crashes | trained synthetic routes at the goal |"
-    md += [head, "|---" * 6 + "|"]
+    head += "mine-map routes at the goal | crashes | the same with start noise | trained "
+    head += "synthetic routes at the goal |"
+    md += [head, "|---" * 7 + "|"]
     for s in per_seed:
-        u, k = s["unseen"], s["seen_synthetic"]
+        u, k, v = s["unseen"], s["seen_synthetic"], s["unseen_start_noise"]
         cells = [
             str(s["seed"]),
             " ".join(str(v) for v in s[f"goals_per_{BLOCK}"]),
             str(s["goals_last100"]),
             f"{count(u)} of {len(u)} ({100 * count(u) / max(1, len(u)):.0f} %)",
             str(count(u, "crash")),
+            f"{count(v)} of {len(v)}",
             f"{count(k)} of {len(k)}",
         ]
         md.append("| " + " | ".join(cells) + " |")
@@ -208,11 +217,11 @@ def write_report(
         "scripted": scripted,
         "seeds": [
             {
-                **{k: v for k, v in s.items() if k not in ("unseen", "seen_synthetic")},
-                "unseen": [{k: v for k, v in d.items() if k != "path"} for d in s["unseen"]],
-                "seen_synthetic": [
-                    {k: v for k, v in d.items() if k != "path"} for d in s["seen_synthetic"]
-                ],
+                **{k: v for k, v in s.items() if k not in DRIVES},
+                **{
+                    name: [{k: v for k, v in d.items() if k != "path"} for d in s[name]]
+                    for name in DRIVES
+                },
             }
             for s in per_seed
         ],
@@ -287,8 +296,9 @@ def results_section(docs: Path) -> str:
         head
         + f"`{data['experiment']}.toml`, one TCB-DQN policy trained on routes of the synthetic "
         "scenes and of the real scans, driven greedily on the "
-        f"{n} routes of `{data['eval_routes']}` it never trained on (one episode a route; the "
-        f"scripted agent with the same actions drives {at_goal} of them): "
+        f"{n} routes of `{data['eval_routes']}` it never trained on (one episode a route from "
+        f"its start, radar noise on; the scripted agent with the same actions drives {at_goal} "
+        "of them): "
         "[any_route.md](any_route.md), from `tools/run lhd experiment routes`.\n\n"
         + "\n".join(rows)
         + "\n"
