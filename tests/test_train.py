@@ -3,6 +3,7 @@ exported policy, the rerun recording checked against the episode logs, and evalu
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -253,6 +254,15 @@ def test_evaluate_on_the_unseen_routes_of_a_folder(tmp_path) -> None:
     assert noisy.folder == run.root / "eval_box_routes_unseen_start_noise=0.3_radar.noise=0.02"
     assert noisy.episodes[0]["route"] == "start y 0.4"
     assert noisy.episodes[0]["progress"] != report.episodes[0]["progress"]  # it starts elsewhere
+    # the command line: the overrides after the options, as the README writes them
+    argv = ["eval", str(run.root), "--scenario", str(routes), "--unseen", "--no-record", *moved]
+    assert lhd(argv) == 0
+    assert (
+        json.loads((noisy.folder / "eval.json").read_text())["episodes"][0]["progress"]
+        == (noisy.episodes[0]["progress"])
+    )
+    with pytest.raises(SystemExit):  # argparse: not KEY=VALUE
+        lhd(["eval", str(run.root), "--scenario", str(routes), "stray"])
     with pytest.raises(ValueError, match="evaluation overrides"):
         evaluate(run.root, record=False, progress=False, env_overrides=("start_nois=0",))
     seen = tmp_path / "seen"
