@@ -11,6 +11,7 @@ import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from lhd_mujoco import paths
 from lhd_mujoco.studies import any_route, network
@@ -59,23 +60,9 @@ def network_main(
     log: Callable[[str], None] = print,
 ) -> Path:
     """Run the network seeds and write ``out_dir/network_dispatch.md`` (returns its path)."""
-    t0 = time.perf_counter()
-    seeds = 1 if quick else seeds
-    specs = network.plan_runs(seeds, NETWORK_QUICK_EPISODES if quick else NETWORK_EPISODES)
-    results, where = _run("network", specs, out_dir, quick, jobs, ray_address, log)
-    return _write_aside(
-        out_dir,
-        lambda tmp: network.write_report(
-            results,
-            tmp,
-            runtime=time.perf_counter() - t0,
-            command=_command("network", quick, ray_address, seeds),
-            where=where,
-            quick=quick,
-            log=log,
-        ),
-        log,
-    )
+    episodes = NETWORK_QUICK_EPISODES if quick else NETWORK_EPISODES
+    return _seeds_study("network", network, episodes, 5, out_dir, quick, jobs, ray_address,
+                        seeds, log)  # fmt: skip
 
 
 def routes_main(
@@ -87,17 +74,36 @@ def routes_main(
     log: Callable[[str], None] = print,
 ) -> Path:
     """Run the any-route seeds and write ``out_dir/any_route.md`` (returns its path)."""
+    episodes = ROUTES_QUICK_EPISODES if quick else ROUTES_EPISODES
+    return _seeds_study("routes", any_route, episodes, ROUTES_SEEDS, out_dir, quick, jobs,
+                        ray_address, seeds, log)  # fmt: skip
+
+
+def _seeds_study(
+    which: str,
+    study: Any,
+    episodes: int,
+    default_seeds: int,
+    out_dir: Path,
+    quick: bool,
+    jobs: int | None,
+    ray_address: str | None,
+    seeds: int,
+    log: Callable[[str], None],
+) -> Path:
+    """The seeds of one experiment (``study``: a module with ``plan_runs`` and
+    ``write_report``), one in quick mode, and their report written aside."""
     t0 = time.perf_counter()
     seeds = 1 if quick else seeds
-    specs = any_route.plan_runs(seeds, ROUTES_QUICK_EPISODES if quick else ROUTES_EPISODES)
-    results, where = _run("routes", specs, out_dir, quick, jobs, ray_address, log)
+    results, where = _run(which, study.plan_runs(seeds, episodes), out_dir, quick, jobs,
+                          ray_address, log)  # fmt: skip
     return _write_aside(
         out_dir,
-        lambda tmp: any_route.write_report(
+        lambda tmp: study.write_report(
             results,
             tmp,
             runtime=time.perf_counter() - t0,
-            command=_command("routes", quick, ray_address, seeds, ROUTES_SEEDS),
+            command=_command(which, quick, ray_address, seeds, default_seeds),
             where=where,
             quick=quick,
             log=log,
