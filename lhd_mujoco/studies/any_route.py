@@ -15,7 +15,6 @@ from __future__ import annotations
 import collections
 import dataclasses
 import json
-import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -33,6 +32,7 @@ from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.runs import Run
 from lhd_mujoco.studies.paper import RunSpec, load_rows, seeds_provenance
 from lhd_mujoco.tunnel.topology import RouteGraph
+from lhd_mujoco.util.atomic import atomic_write_json, atomic_write_text
 
 EXPERIMENT = "tcb_dqn_any_route"
 #: The routes it is judged on: every route between the mine map's drift ends.
@@ -228,11 +228,8 @@ def write_report(
             for s in per_seed
         ],
     }
-    (out / "any_route.json").write_text(json.dumps(data, indent=1) + "\n")
-    path = out / "any_route.md"
-    tmp = out / ".any_route.md.tmp"
-    tmp.write_text("\n".join(md) + "\n")
-    os.replace(tmp, path)
+    atomic_write_json(out / "any_route.json", data, indent=1)
+    path = atomic_write_text(out / "any_route.md", "\n".join(md) + "\n")
     rates = ", ".join(f"{count(s['unseen'])}/{len(s['unseen'])}" for s in per_seed)
     log(f"  unseen mine-map routes at the goal per seed: {rates}; scripted {count(scripted)}")
     return path
