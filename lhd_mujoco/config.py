@@ -165,6 +165,10 @@ class SimCfg:
     """Shrink the world body's bounding boxes of the mesh geoms (the wall hulls) to their
     vertices after compiling (``machine.scene.tighten_static_bvh``): the same contacts, fewer
     midphase node tests (real drift tile 40.0 -> 38.6 us a step, mine map 50.3 -> 44.5)."""
+    sah_bvh: bool = True
+    """Rebuild the world body's bounding-volume tree with the surface area heuristic after
+    compiling (``machine.scene.rebuild_static_bvh``): the same leaves and geom pairs, fewer
+    midphase node tests than MuJoCo's median splits."""
     tyre_planes: bool = True
     """Where the floor is a height field (imported tunnels): a tyre collides with a plane of
     its own, fitted to the floor under it before every crash-check chunk, wherever the floor

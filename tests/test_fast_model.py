@@ -199,7 +199,13 @@ def test_tight_static_bvh_holds_the_hulls_and_changes_nothing(envs):
     if m.ngeom != mo.ngeom:  # the two ended in different tiles: compare the same one
         m = envs[True].tiles.tile(loose._tile_key)[0]
     adr, num = m.body_bvhadr[0], m.body_bvhnum[0]
-    new, old = m.bvh_aabb[adr : adr + num], mo.bvh_aabb[adr : adr + num]
+
+    def leaves(model):  # each geom's leaf box (the trees differ in shape: sah_bvh)
+        nodes = model.bvh_nodeid[adr : adr + num]
+        at = np.flatnonzero(nodes >= 0)
+        return model.bvh_aabb[adr + at[np.argsort(nodes[at])]]
+
+    new, old = leaves(m), leaves(mo)
     assert np.all(new[:, 3:] <= old[:, 3:] + 2e-6) and (new[:, 3:] < old[:, 3:] - 1e-3).any()
     data = mujoco.MjData(m)
     mujoco.mj_kinematics(m, data)
@@ -212,6 +218,46 @@ def test_tight_static_bvh_holds_the_hulls_and_changes_nothing(envs):
         w = v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
         assert np.all(np.abs(w - m.bvh_aabb[i, :3]) <= m.bvh_aabb[i, 3:] + 1e-9)
     loose.close()
+
+
+def test_sah_static_bvh_is_a_tree_of_the_same_leaves_and_changes_nothing(envs):
+    """``sim.sah_bvh``: the world body's tree is a binary tree over MuJoCo's leaves (each geom
+    once, in pre-order, every box holding its children's), and the route is driven to the
+    bit as with MuJoCo's median-split tree."""
+    median = LhdTunnelEnv(
+        scenario="intersection",
+        follower_action=True,
+        terminate_on_crash=False,
+        sim={"tiles": True, "tile_size": 8.0, "sah_bvh": False},
+    )
+    a, ca = drive(median)
+    b, cb = drive(envs[True])
+    assert ca == cb
+    np.testing.assert_array_equal(a, b)
+    m = envs[True].tiles.tile(median._tile_key)[0]
+    mo = median.model
+    adr, num = m.body_bvhadr[0], m.body_bvhnum[0]
+    assert (adr, num) == (mo.body_bvhadr[0], mo.body_bvhnum[0])
+    node, old = m.bvh_nodeid[adr : adr + num], mo.bvh_nodeid[adr : adr + num]
+    assert sorted(node[node >= 0]) == sorted(old[old >= 0])
+    assert not np.array_equal(m.bvh_child[adr : adr + num], mo.bvh_child[adr : adr + num])
+    box = m.bvh_aabb[adr : adr + num]
+    lo, hi = box[:, :3] - box[:, 3:], box[:, :3] + box[:, 3:]
+    seen = np.zeros(num, dtype=int)
+    for i in range(num):
+        kids = m.bvh_child[adr + i]
+        if node[i] >= 0:
+            assert np.all(kids == -1)
+            # the leaf's box is MuJoCo's (tightened) box of that geom
+            j = int(np.flatnonzero(old == node[i])[0])
+            np.testing.assert_allclose(box[i], mo.bvh_aabb[adr + j])
+            continue
+        assert np.all(kids > i)
+        assert np.all(m.bvh_depth[adr + kids] == m.bvh_depth[adr + i] + 1)
+        seen[kids] += 1
+        assert np.all(lo[kids] >= lo[i] - 1e-12) and np.all(hi[kids] <= hi[i] + 1e-12)
+    assert seen[0] == 0 and np.all(seen[1:] == 1)  # every node but the root has one parent
+    median.close()
 
 
 def test_imported_floor_is_a_static_body_of_its_own(envs):

@@ -113,9 +113,9 @@ def follower_rtf(
     radar, cast = env.radar, env.radar.cast
     spent = [0.0]
 
-    def timed(m, d):
+    def timed(*args):
         t = clock()
-        out = cast(m, d)
+        out = cast(*args)
         spent[0] += clock() - t
         return out
 

@@ -170,8 +170,11 @@ def build_scene(
     """Compile the LHD standing at ``pose`` in ``tunnel`` (a flat floor when ``None``);
     ``keep_walls`` as in :func:`scene_spec`."""
     model = scene_spec(tunnel, pose, lhd, radar, sim, keep_walls).compile()
-    if (sim or SimCfg()).tight_bvh:
+    sim = sim or SimCfg()
+    if sim.tight_bvh:
         tighten_static_bvh(model)
+    if sim.sah_bvh:
+        rebuild_static_bvh(model)
     return model
 
 
@@ -218,6 +221,82 @@ def tighten_static_bvh(model: mujoco.MjModel) -> None:
         lo[inner] = np.minimum(lo[c1], lo[c2])
         hi[inner] = np.maximum(hi[c1], hi[c2])
     model.bvh_aabb[adr : adr + num] = np.hstack([(lo + hi) / 2, (hi - lo) / 2])
+
+
+def rebuild_static_bvh(model: mujoco.MjModel) -> None:
+    """Rebuild the world body's bounding-volume tree over the same leaf boxes with the surface
+    area heuristic (``SimCfg.sah_bvh``). MuJoCo splits every node at the median of its leaves
+    along its longest axis; in a tunnel that cuts through the hulls of one wall patch wherever
+    the median falls, and the machine's bodies, always within a few metres of a wall, walk
+    into both halves. Each node here is split where the sum over the two children of their
+    boxes' surface areas times their leaf counts is least (every split of the leaves sorted
+    along each axis by their centres is tried), the split that makes a random box the fewest
+    node tests. The leaves, their boxes and the node count are MuJoCo's, so every geom pair
+    the midphase tests is tested as before (the contacts are the same, in another order)."""
+    adr, num = int(model.body_bvhadr[0]), int(model.body_bvhnum[0])
+    if num <= 3:
+        return
+    aabb = model.bvh_aabb[adr : adr + num]
+    leaf = np.flatnonzero(model.bvh_nodeid[adr : adr + num] >= 0)
+    n = len(leaf)
+    if num != 2 * n - 1:  # not a binary tree of one geom a leaf: leave MuJoCo's
+        return
+    geom = model.bvh_nodeid[adr : adr + num][leaf].copy()
+    lo, hi = aabb[leaf, :3] - aabb[leaf, 3:], aabb[leaf, :3] + aabb[leaf, 3:]
+    centre = lo + hi
+    # the leaves sorted along each axis once; a node's subsets keep that order
+    orders = [np.argsort(centre[:, ax], kind="stable") for ax in range(3)]
+    out_lo, out_hi = np.empty((num, 3)), np.empty((num, 3))
+    child = np.full((num, 2), -1, dtype=model.bvh_child.dtype)
+    nodeid = np.full(num, -1, dtype=model.bvh_nodeid.dtype)
+    depth = np.zeros(num, dtype=model.bvh_depth.dtype)
+    side = np.zeros(n, dtype=bool)
+
+    def area(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        e = b - a
+        return e[:, 0] * e[:, 1] + e[:, 1] * e[:, 2] + e[:, 2] * e[:, 0]
+
+    # (node index, its parent's slot to fill, depth, its leaves along each axis)
+    stack: list[tuple[int, int, list[np.ndarray]]] = [(-1, 0, orders)]
+    count = 0
+    while stack:
+        parent, level, axes = stack.pop()
+        me, count = count, count + 1
+        if parent >= 0:
+            child[parent, int(child[parent, 0] >= 0)] = me
+        depth[me] = level
+        items = axes[0]
+        out_lo[me], out_hi[me] = lo[items].min(axis=0), hi[items].max(axis=0)
+        if len(items) == 1:
+            nodeid[me] = geom[items[0]]
+            continue
+        if len(items) == 2:  # one split only
+            stack.append((me, level + 1, [items[1:]] * 3))
+            stack.append((me, level + 1, [items[:1]] * 3))
+            continue
+        best = (np.inf, 0, 0)
+        k = np.arange(1, len(items))
+        for ax, s in enumerate(axes):
+            left = area(np.minimum.accumulate(lo[s[:-1]]), np.maximum.accumulate(hi[s[:-1]]))
+            right = area(
+                np.minimum.accumulate(lo[s[:0:-1]])[::-1],
+                np.maximum.accumulate(hi[s[:0:-1]])[::-1],
+            )
+            cost = left * k + right * (len(items) - k)
+            j = int(np.argmin(cost))
+            if cost[j] < best[0]:
+                best = (float(cost[j]), ax, j + 1)
+        _, ax, cut = best
+        side[axes[ax][:cut]] = True
+        split = [(s[side[s]], s[~side[s]]) for s in axes]
+        side[axes[ax][:cut]] = False
+        # pre-order as MuJoCo numbers its nodes: the first child next, the second after it
+        stack.append((me, level + 1, [b for _, b in split]))
+        stack.append((me, level + 1, [a for a, _ in split]))
+    model.bvh_child[adr : adr + num] = child
+    model.bvh_nodeid[adr : adr + num] = nodeid
+    model.bvh_depth[adr : adr + num] = depth
+    model.bvh_aabb[adr : adr + num] = np.hstack([(out_lo + out_hi) / 2, (out_hi - out_lo) / 2])
 
 
 def _tunnel_subset(tunnel: str | Path, keep: set[str] | None) -> mujoco.MjSpec:
