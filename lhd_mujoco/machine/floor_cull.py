@@ -137,6 +137,7 @@ class FloorCull:
         # the table has a border ring: vertex (row, col) of the field is its (row+1, col+1)
         self.origin = np.array(field.origin) - np.array(field.spacing)
         self.per_cell = 1.0 / np.array(field.spacing)
+        self.shift = self.origin * self.per_cell
         self.low, self.high = 0, np.array(field.shape[::-1]) + 1  # (cols, rows)
         self.stride = np.array([1.0, field.shape[1] + 2.0])  # (col, row) -> flat index
         bodies, self.body_of = np.unique(model.geom_bodyid[self.ids], return_inverse=True)
@@ -156,6 +157,7 @@ class FloorCull:
         self.planes = table.plane.reshape(-1, 4)
         self.culled = np.zeros(len(self.ids), dtype=bool)
         self._velocity = np.zeros((len(self.body_list), 6))  # each body's (turn, linear)
+        self._frame = np.zeros((len(self.ids), 3, 5))  # position, velocity, axes: columns
         self.active = True
 
     def update(self, model: mujoco.MjModel, data: mujoco.MjData, horizon: float) -> None:
@@ -182,24 +184,34 @@ class FloorCull:
         pos = data.geom_xpos[ids]
         # the table's vertex nearest each geom's frame origin (its border ring, whose offset is
         # inf, for anything beyond the field)
-        at = np.rint((pos[:, :2] - self.origin) * self.per_cell)
-        np.clip(at, self.low, self.high, out=at)
+        at = pos[:, :2] * self.per_cell
+        at -= self.shift
+        np.rint(at, out=at)
+        np.maximum(at, self.low, out=at)
+        np.minimum(at, self.high, out=at)
         plane = self.planes[(at @ self.stride).astype(np.intp)]
         normal = plane[:, :3]
-        # the geom's box: its lowest point along the normal, above the raised plane
-        axes = np.matmul(normal[:, None, :], data.geom_xmat[ids].reshape(-1, 3, 3))[:, 0]
-        gap = (pos * normal).sum(axis=1) - plane[:, 3] - (np.abs(axes) * self.half).sum(axis=1)
-        if self.offset:
-            gap += (axes * self.centre).sum(axis=1)
         # how fast a point within the geom's reach comes towards the floor: at most its body
         # origin's velocity along the normal, plus the body's turn times the point's distance
         # from that origin (the velocities at the update)
         vel = self._velocity
         for k, b in enumerate(self.body_list):  # a few bodies: one MuJoCo call each
             mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, b, vel[k], 0)
-        along = (vel[self.body_of, 3:] * normal).sum(axis=1)
+        vel = vel[self.body_of]
+        # the normal against each geom's position, its body's velocity and its box's axes
+        frame = self._frame
+        frame[:, :, 0] = pos
+        frame[:, :, 1] = vel[:, 3:]
+        frame[:, :, 2:] = data.geom_xmat[ids].reshape(-1, 3, 3)
+        dots = np.matmul(normal[:, None, :], frame)[:, 0]
+        axes = dots[:, 2:]
+        # the geom's box: its lowest point along the normal, above the raised plane
+        gap = dots[:, 0] - plane[:, 3] - (np.abs(axes) * self.half).sum(axis=1)
+        if self.offset:
+            gap += (axes * self.centre).sum(axis=1)
         turn = np.sqrt((vel[:, :3] * vel[:, :3]).sum(axis=1))
-        speed = np.maximum(-along, 0.0) + turn[self.body_of] * self.arm
+        speed = np.maximum(-dots[:, 1], 0.0)
+        speed += turn * self.arm
         self.culled = gap > speed * span + self.fall(span)
         model.geom_conaffinity[ids] = np.where(self.culled, self.off, self.on)
 
