@@ -150,8 +150,11 @@ class SimCfg:
     the 14-t 6.75 m: 7.8; the 3-t 4.02 m: 5.1, tiles with ~40 % fewer hulls than at 8.2)."""
     tile_hysteresis: float = 0.5
     """The machine moves to another tile when its joint is this far outside its cell [m]."""
-    tile_cache: int = 16
-    """Compiled tiles kept (least recently used dropped)."""
+    tile_cache: int = 48
+    """Compiled tiles kept (least recently used dropped). A route that crosses more tiles
+    than this compiles every one of them again each episode (least recently used is the
+    worst order for a route driven again and again): the two-intersection network's episodes
+    visit 31-40 tiles. A mine-map tile holds about 16 MiB."""
     floor_piece: float = 1.5
     """Longest box colliding whole with a floor height field (imported tunnels) [m]: a box of
     the machine that reaches below the wheel axles and is longer than this along the machine

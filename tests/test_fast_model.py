@@ -260,6 +260,93 @@ def test_sah_static_bvh_is_a_tree_of_the_same_leaves_and_changes_nothing(envs):
     median.close()
 
 
+#: Radar settings that reach farthest: look-ahead rays and a raised front fan.
+FAR_RADAR = {"lookahead_range": 6.0, "lookahead_angle": 60.0, "front_layers": (1.0,)}
+
+
+def test_tile_radar_surface_holds_every_ray_the_tile_can_cast():
+    """``TileSet.radar_box``: with the root anywhere it can be in a tile (the cell grown by the
+    hysteresis), any heading and articulation, every ray of every fan (the raised one too) and
+    both look-ahead rays end inside the tile's radar box, and a tile's radar surface has fewer
+    triangles than the tunnel's."""
+    env = LhdTunnelEnv(
+        scenario="intersection", follower_action=True, sim={"tiles": True}, radar=FAR_RADAR
+    )
+    env.reset(seed=0)
+    tiles, radar, m = env.tiles, env.radar, env.model
+    full = LhdTunnelEnv(scenario="intersection", sim={"tiles": False}, radar=FAR_RADAR)
+
+    def radar_faces(model: mujoco.MjModel) -> int:
+        return int(model.mesh_facenum[model.geom_dataid[model.geom("tunnel/radar_0").id]])
+
+    assert 0 < radar_faces(m) < radar_faces(full.model) / 2
+    data = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    key = env._tile_key
+    x0, y0, x1, y1 = tiles.radar_box(key)
+    root = m.jnt_qposadr[m.joint(C.ROOT_JOINT).id]
+    hinge = m.jnt_qposadr[m.joint(C.ARTICULATION_JOINT).id]
+    limit = m.jnt_range[m.joint(C.ARTICULATION_JOINT).id]
+    cfg = env.cfg.radar
+    for _ in range(200):
+        data.qpos[:] = m.qpos0
+        lo = np.array(key) * tiles.size - tiles.hysteresis
+        data.qpos[root : root + 2] = lo + rng.uniform(0, tiles.size + 2 * tiles.hysteresis, 2)
+        yaw = rng.uniform(-np.pi, np.pi)
+        data.qpos[root + 3 : root + 7] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+        data.qpos[hinge] = rng.uniform(*limit)
+        mujoco.mj_kinematics(m, data)
+        mujoco.mj_camlight(m, data)
+        ends = []
+        for name, fan in radar.fans.items():
+            origin, dirs = radar.ray_frames(data, name)
+            up = data.cam_xmat[radar.cam_ids[name]].reshape(3, 3)[:, 1]
+            for h in (0.0, *(cfg.front_layers if name == C.RADAR_FRONT else ())):
+                ends.append(origin + h * up + dirs * fan.cutoff)
+        ahead = -data.cam_xmat[radar.cam_ids[C.RADAR_FRONT]].reshape(3, 3)[:, 2]
+        angle = np.radians(cfg.lookahead_angle)
+        for name in (C.RADAR_LEFT, C.RADAR_RIGHT):  # the look-ahead rays, as Radar casts them
+            side = -data.cam_xmat[radar.cam_ids[name]].reshape(3, 3)[:, 2]
+            ray = np.cos(angle) * ahead + np.sin(angle) * side
+            ends.append(
+                data.cam_xpos[radar.cam_ids[name]] + cfg.lookahead_range * ray / np.linalg.norm(ray)
+            )
+        ends = np.vstack(ends)
+        inside = (ends[:, 0] >= x0) & (ends[:, 0] <= x1) & (ends[:, 1] >= y0) & (ends[:, 1] <= y1)
+        assert inside.all()
+    env.close()
+    full.close()
+
+
+def test_tile_radar_reads_what_the_whole_surface_gives():
+    """Along a drive through several tiles, the radar cast in the tile (its cropped surface)
+    and in the full model at the same state read the same, look-ahead rays included."""
+    tiled = LhdTunnelEnv(
+        scenario="intersection",
+        follower_action=True,
+        terminate_on_crash=False,
+        sim={"tiles": True, "tile_size": 8.0},
+        radar=FAR_RADAR,
+    )
+    full = LhdTunnelEnv(scenario="intersection", sim={"tiles": False}, radar=FAR_RADAR)
+    tiled.reset(seed=0)
+    fm, fd = full.model, full.data
+    for _ in range(STEPS):
+        tiled.step(tiled.follow_action)
+        tm = tiled.model
+        td = mujoco.MjData(tm)
+        for m, d in ((tm, td), (fm, fd)):  # the same state placed in both
+            d.qpos[:] = tiled.data.qpos
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_camlight(m, d)
+        a, b = tiled.radar.cast(tm, td), full.radar.cast(fm, fd)
+        np.testing.assert_allclose(a.all_rays(), b.all_rays(), atol=1e-5)
+        np.testing.assert_allclose(a.lookahead, b.lookahead, atol=1e-5)
+    assert tiled.tiles.switches > 1
+    tiled.close()
+    full.close()
+
+
 def test_imported_floor_is_a_static_body_of_its_own(envs):
     """In the full and the tiled model the height-field floor is the one geom of the static
     body ``tunnel/floor`` at the origin (the world body keeps the wall hulls), the floor the

@@ -30,9 +30,10 @@ import numpy as np
 
 from lhd_mujoco import names as C
 from lhd_mujoco import paths
-from lhd_mujoco.config import LhdCfg, SimCfg
+from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg
 from lhd_mujoco.machine.lhd import lhd_spec
-from lhd_mujoco.machine.scene import TunnelSource, tunnel_spec
+from lhd_mujoco.machine.radar import fan_geometry
+from lhd_mujoco.machine.scene import PlanBox, TunnelSource, tunnel_spec
 
 #: What moves from one tile's MjData into the next.
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -91,6 +92,23 @@ def lhd_reach(lhd: LhdCfg) -> float:
     return machine_reach(model, data, model.body(C.REAR_FRAME).id)
 
 
+def radar_reach(lhd: LhdCfg, radar: RadarCfg) -> float:
+    """How far [m] in the plan view a radar ray can end from the machine's root body origin:
+    the radar cameras' farthest plan distance from it (the machine compiled alone, straight:
+    the front frame turned about the hinge only comes nearer), the highest extra front fan,
+    the longest ray (a fan's box boundary or the look-ahead range) and REACH_PAD."""
+    model = lhd_spec(lhd).compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_camlight(model, data)  # the cameras are placed here, not in mj_kinematics
+    root = model.body(C.REAR_FRAME).id
+    cams = [model.camera(name).id for name in C.RADARS]
+    origin = float(np.linalg.norm(data.cam_xpos[cams, :2] - data.xpos[root, :2], axis=1).max())
+    layers = max((abs(h) for h in radar.front_layers), default=0.0)
+    ray = max(max(fan_geometry(name, radar).cutoff for name in C.RADARS), radar.lookahead_range)
+    return origin + layers + ray + REACH_PAD
+
+
 def auto_margin(lhd: LhdCfg, hysteresis: float) -> float:
     """The least ``tile_margin`` [m] for the machine ``lhd`` (:meth:`TileSet.check_reach`),
     rounded up to 0.1 m: what ``SimCfg.tile_margin = 0`` gives."""
@@ -104,8 +122,12 @@ class TileSet:
         self,
         tunnel: TunnelSource,
         sim: SimCfg,
-        compile_tile: Callable[[list[str]], mujoco.MjModel],
+        compile_tile: Callable[[list[str], PlanBox | None], mujoco.MjModel],
+        radar_reach: float | None = None,
     ) -> None:
+        """``compile_tile(walls, radar_box)`` compiles a tile with those wall geoms and the
+        radar surface cropped to that plan box (:meth:`radar_box`; None: not cropped, where
+        ``radar_reach`` is None)."""
         self.size = float(sim.tile_size)
         self.margin = float(sim.tile_margin)
         self.hysteresis = float(sim.tile_hysteresis)
@@ -116,6 +138,7 @@ class TileSet:
             )
         self.names, self.boxes = wall_boxes(tunnel)
         self._compile = compile_tile
+        self.radar_reach = radar_reach
         self._cache: collections.OrderedDict[tuple[int, int], tuple] = collections.OrderedDict()
         self.capacity = max(1, int(sim.tile_cache))
         self.switches = 0
@@ -146,6 +169,15 @@ class TileSet:
         near = np.hypot(dx, dy) <= self.margin - self.hysteresis
         return [self.names[i] for i in np.flatnonzero(near)]
 
+    def radar_box(self, key: tuple[int, int]) -> PlanBox | None:
+        """The plan box [m] every radar ray cast while the machine is in tile ``key`` stays
+        in: the cell grown by the hysteresis (where the root can be) and ``radar_reach``."""
+        if self.radar_reach is None:
+            return None
+        grow = self.hysteresis + self.radar_reach
+        x0, y0 = key[0] * self.size - grow, key[1] * self.size - grow
+        return (x0, y0, x0 + self.size + 2 * grow, y0 + self.size + 2 * grow)
+
     def check_reach(self, reach: float) -> None:
         if reach + REACH_PAD + self.hysteresis > self.margin:
             raise ValueError(
@@ -169,7 +201,7 @@ class TileSet:
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key]
-        model = self._compile(self.walls(key))
+        model = self._compile(self.walls(key), self.radar_box(key))
         entry = (model, mujoco.MjData(model))
         self._cache[key] = entry
         while len(self._cache) > self.capacity:

@@ -7,6 +7,7 @@ name prefix :data:`TUNNEL_NAMESPACE`, and the machine's free joint is placed at 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Collection
 from pathlib import Path
@@ -63,6 +64,10 @@ def tunnel_spec(tunnel: TunnelSource) -> mujoco.MjSpec:
     return mujoco.MjSpec.from_file(str(path))
 
 
+#: A plan-view rectangle (xmin, ymin, xmax, ymax) [m].
+PlanBox = tuple[float, float, float, float]
+
+
 def scene_spec(
     tunnel: TunnelSource = None,
     pose: Pose | None = None,
@@ -70,12 +75,15 @@ def scene_spec(
     radar: RadarCfg | None = None,
     sim: SimCfg | None = None,
     keep_walls: Collection[str] | None = None,
+    radar_box: PlanBox | None = None,
 ) -> mujoco.MjSpec:
     """The composed scene as an MjSpec (call ``.compile()`` for the model).
 
     ``keep_walls``: the names of the tunnel's wall geoms (``wall_<n>``, without the scene
     prefix) to keep; the others are left out with their meshes (a tile of the tunnel, see
-    :mod:`lhd_mujoco.envs.tiles`). ``None`` keeps them all."""
+    :mod:`lhd_mujoco.envs.tiles`). ``None`` keeps them all. ``radar_box``: an imported
+    tunnel's radar surface keeps only the triangles whose plan bounding boxes meet this plan
+    rectangle (a tile's: every ray the radar can cast from it ends inside)."""
     lhd, radar, sim = lhd or LhdCfg(), radar or RadarCfg(), sim or SimCfg()
     pose = pose or Pose(0.0, 0.0)
     spec = lhd_spec(lhd)
@@ -91,7 +99,8 @@ def scene_spec(
     _add_world_dressing(spec)
     frame = spec.worldbody.add_frame()
     if isinstance(tunnel, str | Path):
-        tspec = _tunnel_subset(tunnel, None if keep_walls is None else set(keep_walls))
+        keep = None if keep_walls is None else set(keep_walls)
+        tspec = _tunnel_subset(tunnel, keep, radar_box)
     else:
         tspec = tunnel_spec(tunnel)
         if keep_walls is not None:
@@ -166,10 +175,11 @@ def build_scene(
     radar: RadarCfg | None = None,
     sim: SimCfg | None = None,
     keep_walls: Collection[str] | None = None,
+    radar_box: PlanBox | None = None,
 ) -> mujoco.MjModel:
     """Compile the LHD standing at ``pose`` in ``tunnel`` (a flat floor when ``None``);
-    ``keep_walls`` as in :func:`scene_spec`."""
-    model = scene_spec(tunnel, pose, lhd, radar, sim, keep_walls).compile()
+    ``keep_walls`` and ``radar_box`` as in :func:`scene_spec`."""
+    model = scene_spec(tunnel, pose, lhd, radar, sim, keep_walls, radar_box).compile()
     sim = sim or SimCfg()
     if sim.tight_bvh:
         tighten_static_bvh(model)
@@ -299,8 +309,11 @@ def rebuild_static_bvh(model: mujoco.MjModel) -> None:
     model.bvh_aabb[adr : adr + num] = np.hstack([(out_lo + out_hi) / 2, (out_hi - out_lo) / 2])
 
 
-def _tunnel_subset(tunnel: str | Path, keep: set[str] | None) -> mujoco.MjSpec:
+def _tunnel_subset(
+    tunnel: str | Path, keep: set[str] | None, radar_box: PlanBox | None = None
+) -> mujoco.MjSpec:
     """An imported tunnel's MJCF read with only the wall geoms (and meshes) in ``keep`` (all
+    where ``None``), its radar surface cropped to ``radar_box`` (:func:`_crop_radar`; whole
     where ``None``) and its height-field floor geoms moved from the world body onto the
     static body :data:`~lhd_mujoco.names.TUNNEL_FLOOR_BODY` at the origin (the same place):
     the document is edited before parsing (deleting thousands of elements from an MjSpec one
@@ -335,7 +348,60 @@ def _tunnel_subset(tunnel: str | Path, keep: set[str] | None) -> mujoco.MjSpec:
     for hf in root.iter("hfield"):
         if hf.get("file") and not Path(hf.get("file")).is_absolute():
             hf.set("file", str(base / hf.get("file")))
-    return mujoco.MjSpec.from_string(ET.tostring(root, encoding="unicode"))
+    crops = {}
+    if radar_box is not None:
+        compiler = root.find("compiler")
+        meshdir = Path(compiler.get("meshdir", base)) if compiler is not None else base
+        asset = root.find("asset")
+        for mesh in [] if asset is None else list(asset.findall("mesh")):
+            name = mesh.get("name", "")
+            if not (name.startswith(C.TUNNEL_RADAR_PREFIX) and mesh.get("file")):
+                continue
+            crop = _crop_radar(meshdir / mesh.get("file"), radar_box)
+            if crop is None:  # nothing the rays can reach: no surface
+                asset.remove(mesh)
+                for parent in root.iter():
+                    for g in [g for g in parent.findall("geom") if g.get("mesh") == name]:
+                        parent.remove(g)
+            else:
+                crops[name] = crop
+    spec = mujoco.MjSpec.from_string(ET.tostring(root, encoding="unicode"))
+    for name, (vert, face) in crops.items():
+        mesh = spec.mesh(name)
+        mesh.file = ""
+        mesh.uservert = vert.ravel().tolist()
+        mesh.userface = face.ravel().tolist()
+    return spec
+
+
+@functools.lru_cache(maxsize=2)
+def _radar_surface(path: str, stamp: tuple[int, int]) -> tuple[np.ndarray, ...]:
+    """A radar surface OBJ's vertices (V, 3), triangles (F, 3) and the triangles' plan
+    bounding boxes (F, 4: xmin, ymin, xmax, ymax), read once per file version (``stamp``:
+    its modification time and size)."""
+    import trimesh
+
+    mesh = trimesh.load(path, process=False, force="mesh")
+    vert, face = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
+    plan = vert[face][:, :, :2]
+    return vert, face, np.hstack([plan.min(axis=1), plan.max(axis=1)])
+
+
+def _crop_radar(path: Path, box: PlanBox) -> tuple[np.ndarray, np.ndarray] | None:
+    """The triangles of the radar surface at ``path`` whose plan bounding boxes meet the plan
+    rectangle ``box`` (every triangle a ray that stays inside it can hit), as vertices and
+    triangles indexing them; None where there are none. A tile's rays come from within its
+    cell and end inside its box, so they hit what they hit in the whole surface: only the
+    radar surface's bounding-volume tree is smaller (the mine map's 400,000 triangles made
+    every tile 8-11 s to compile and tens of MB to keep)."""
+    stat = path.stat()
+    vert, face, plan = _radar_surface(str(path), (stat.st_mtime_ns, stat.st_size))
+    x0, y0, x1, y1 = box
+    meet = (plan[:, 2] >= x0) & (plan[:, 0] <= x1) & (plan[:, 3] >= y0) & (plan[:, 1] <= y1)
+    if not meet.any():
+        return None
+    used, local = np.unique(face[meet], return_inverse=True)
+    return vert[used], local.reshape(-1, 3)
 
 
 def _drop_walls(spec: mujoco.MjSpec, keep: set[str]) -> None:
