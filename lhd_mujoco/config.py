@@ -484,6 +484,14 @@ class DQNCfg:
     double: bool = False
     """Double DQN: the online network picks the bootstrap action, the target network values
     it (van Hasselt et al. 2016); False is the paper's DQN."""
+    priority: float = 0.0
+    """Prioritised replay (Schaul et al. 2016): a transition is drawn with probability in
+    proportion to (|its last TD error| + 0.01) ** priority, new ones at the largest priority
+    so far; 0 draws uniformly (the paper's DQN). The few transitions where one decision ends
+    on a wall or at the goal then keep being learned from."""
+    priority_beta: float = 0.5
+    """With ``priority`` > 0: importance weights (N P(i)) ** -priority_beta, over their
+    largest, on each transition's loss (1 corrects the sampling bias fully)."""
     grad_clip: float = 10.0
     """Largest gradient norm (0 = no clipping)."""
     scale_inputs: bool = True

@@ -31,8 +31,13 @@ class QNetwork(nn.Module):
         return self.out(torch.relu(self.hidden(state * self.inv_scale)))
 
 
+#: Added to a transition's |TD error| for its priority (no transition is never drawn again).
+PRIORITY_EPS = 0.01
+
+
 class ReplayMemory:
-    """A ring buffer of (s, a, r, s', done, k) transitions with a seeded sampler."""
+    """A ring buffer of (s, a, r, s', done, k) transitions with a seeded sampler, uniform or
+    prioritised by each transition's last TD error (``DQNCfg.priority``)."""
 
     def __init__(self, capacity: int, n_inputs: int) -> None:
         self.capacity = capacity
@@ -42,6 +47,8 @@ class ReplayMemory:
         self.s2 = np.zeros((capacity, n_inputs), dtype=np.float32)
         self.done = np.zeros(capacity, dtype=np.float32)
         self.k = np.ones(capacity, dtype=np.float32)
+        self.prio = np.zeros(capacity, dtype=np.float64)
+        self.max_prio = 1.0
         self.size = 0
         self.pos = 0
 
@@ -49,26 +56,48 @@ class ReplayMemory:
         i = self.pos
         self.s[i], self.a[i], self.r[i], self.s2[i] = s, a, r, s2
         self.done[i], self.k[i] = float(done), float(k)
+        self.prio[i] = self.max_prio
         self.pos = (self.pos + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
     def sample(self, rng: np.random.Generator, n: int) -> tuple[torch.Tensor, ...]:
-        idx = rng.integers(0, self.size, size=n)
+        """``n`` transitions drawn uniformly (with replacement)."""
+        return self._batch(rng.integers(0, self.size, size=n))
+
+    def sample_prioritised(
+        self, rng: np.random.Generator, n: int, alpha: float, beta: float
+    ) -> tuple[np.ndarray, torch.Tensor, tuple[torch.Tensor, ...]]:
+        """``n`` transitions drawn in proportion to their priority ** ``alpha``: their
+        indices, their importance weights (N P(i)) ** -``beta`` over the largest, the batch."""
+        p = self.prio[: self.size] ** alpha
+        p /= p.sum()
+        idx = rng.choice(self.size, size=n, p=p)
+        w = (self.size * p[idx]) ** -beta
+        return idx, torch.as_tensor(w / w.max(), dtype=torch.float32), self._batch(idx)
+
+    def update_priorities(self, idx: np.ndarray, td_error: np.ndarray) -> None:
+        prio = np.abs(td_error).astype(np.float64) + PRIORITY_EPS
+        self.prio[idx] = prio
+        self.max_prio = max(self.max_prio, float(prio.max()))
+
+    def _batch(self, idx: np.ndarray) -> tuple[torch.Tensor, ...]:
         return tuple(
             torch.as_tensor(x[idx]) for x in (self.s, self.a, self.r, self.s2, self.done, self.k)
         )
 
-    FIELDS = ("s", "a", "r", "s2", "done", "k")
+    FIELDS = ("s", "a", "r", "s2", "done", "k", "prio")
 
     def state_dict(self) -> dict:
-        """Tensors and ints only, so ``torch.load(weights_only=True)`` reads it back."""
+        """Tensors and numbers only, so ``torch.load(weights_only=True)`` reads it back."""
         state = {key: torch.from_numpy(getattr(self, key).copy()) for key in self.FIELDS}
-        return {**state, "size": self.size, "pos": self.pos}
+        return {**state, "size": self.size, "pos": self.pos, "max_prio": self.max_prio}
 
     def load_state_dict(self, state: dict) -> None:
         for key in self.FIELDS:
-            getattr(self, key)[:] = state[key].numpy()
+            if key in state:  # checkpoints before prioritised replay hold no priorities
+                getattr(self, key)[:] = state[key].numpy()
         self.size, self.pos = int(state["size"]), int(state["pos"])
+        self.max_prio = float(state.get("max_prio", 1.0))
 
 
 @dataclasses.dataclass
@@ -138,7 +167,13 @@ class DQNAgent:
 
     def learn(self) -> LearnStats:
         c = self.cfg
-        s, a, r, s2, done, k = self.memory.sample(self.rng, c.batch_size)
+        if c.priority > 0:
+            idx, weight, batch = self.memory.sample_prioritised(
+                self.rng, c.batch_size, c.priority, c.priority_beta
+            )
+        else:
+            batch = self.memory.sample(self.rng, c.batch_size)
+        s, a, r, s2, done, k = batch
         with torch.no_grad():
             if c.double:
                 pick = self.q(s2).argmax(dim=1, keepdim=True)
@@ -147,10 +182,12 @@ class DQNAgent:
                 bootstrap = self.target(s2).max(dim=1).values
             target = r + (c.gamma**k) * (1.0 - done) * bootstrap
         q_sa = self.q(s).gather(1, a[:, None])[:, 0]
-        if c.loss == "huber":
-            loss = nn.functional.smooth_l1_loss(q_sa, target)
+        fn = nn.functional.smooth_l1_loss if c.loss == "huber" else nn.functional.mse_loss
+        if c.priority > 0:
+            loss = (weight * fn(q_sa, target, reduction="none")).mean()
+            self.memory.update_priorities(idx, (target - q_sa).detach().numpy())
         else:
-            loss = nn.functional.mse_loss(q_sa, target)
+            loss = fn(q_sa, target)
         self.optimizer.zero_grad()
         loss.backward()
         if c.grad_clip > 0:

@@ -1,0 +1,86 @@
+"""The DQN learner's replay memory: uniform and prioritised sampling, priorities after
+learning, and checkpoints of both."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from lhd_mujoco.config import DQNCfg
+from lhd_mujoco.learning.dqn import PRIORITY_EPS, DQNAgent, ReplayMemory
+
+
+def filled(n: int) -> ReplayMemory:
+    mem = ReplayMemory(n, 2)
+    for i in range(n):
+        mem.add(np.array([i, 0.0]), 0, 0.0, np.array([i, 1.0]), False)
+    return mem
+
+
+def test_prioritised_draws_follow_the_priorities_and_weigh_them_back() -> None:
+    mem = filled(4)
+    mem.update_priorities(np.arange(4), np.array([1.0, 1.0, 1.0, 7.0]) - PRIORITY_EPS)
+    assert mem.max_prio == pytest.approx(7.0)
+    rng = np.random.default_rng(0)
+    idx, w, batch = mem.sample_prioritised(rng, 20_000, alpha=1.0, beta=0.5)
+    share = np.bincount(idx, minlength=4) / len(idx)
+    np.testing.assert_allclose(share, [0.1, 0.1, 0.1, 0.7], atol=0.01)
+    # (N P(i)) ** -beta over the largest: the rare ones weigh 1, the frequent one less
+    expected = {0: 1.0, 3: (4 * 0.7) ** -0.5 / (4 * 0.1) ** -0.5}
+    for i, value in expected.items():
+        assert float(w[idx == i][0]) == pytest.approx(value, rel=1e-5)
+    np.testing.assert_array_equal(batch[0].numpy()[:, 0], idx)  # the batch is those rows
+    # alpha 0: every transition as likely as any other, whatever its priority
+    idx0, w0, _ = mem.sample_prioritised(rng, 20_000, alpha=0.0, beta=0.5)
+    np.testing.assert_allclose(np.bincount(idx0) / len(idx0), 0.25, atol=0.01)
+    assert torch.all(w0 == 1.0)
+
+
+def test_a_new_transition_gets_the_largest_priority_so_far() -> None:
+    mem = filled(3)
+    mem.update_priorities(np.array([1]), np.array([-5.0]))
+    mem.add(np.zeros(2), 1, 1.0, np.zeros(2), True)  # overwrites slot 0 (ring)
+    assert mem.prio[0] == pytest.approx(5.0 + PRIORITY_EPS) == mem.prio[1]
+
+
+def learn_steps_to_value(priority: float) -> int:
+    """Learning steps until the one rewarding transition among 500 is valued within 1 of its
+    reward (10, terminal), with a learner that draws uniformly or by priority."""
+    cfg = DQNCfg(hidden=16, batch_size=16, learning_rate=0.01, memory=500, learn_start=1,
+                 priority=priority, priority_beta=0.5)  # fmt: skip
+    agent = DQNAgent(2, 2, cfg, seed=0, scale=None)
+    rare = np.array([1.0, 1.0], dtype=np.float32)
+    for i in range(499):
+        s = np.array([0.0, i / 499], dtype=np.float32)
+        agent.memory.add(s, 0, 0.0, s, True)
+    agent.memory.add(rare, 1, 10.0, rare, True)
+    for step in range(1, 3000):
+        agent.learn()
+        if abs(agent.q_values(rare)[1] - 10.0) < 1.0:
+            return step
+    return 3000
+
+
+def test_prioritised_replay_learns_the_rare_transition_sooner() -> None:
+    uniform, prioritised = learn_steps_to_value(0.0), learn_steps_to_value(0.6)
+    assert prioritised < uniform / 2, (prioritised, uniform)
+
+
+def test_priorities_survive_a_checkpoint_and_old_checkpoints_load() -> None:
+    cfg = dataclasses.replace(DQNCfg(), memory=8, learn_start=1, batch_size=4, priority=0.6)
+    a = DQNAgent(2, 2, cfg, seed=1, scale=None)
+    for i in range(8):
+        a.observe(np.array([i, 0.0]), i % 2, float(i), np.array([i, 1.0]), i == 7)
+    b = DQNAgent(2, 2, cfg, seed=2, scale=None)
+    b.load_state_dict(a.state_dict())
+    np.testing.assert_array_equal(a.memory.prio, b.memory.prio)
+    assert b.memory.max_prio == a.memory.max_prio > 1.0
+    state = a.state_dict()
+    old = {k: v for k, v in state["memory"].items() if k not in ("prio", "max_prio")}
+    c = DQNAgent(2, 2, cfg, seed=3, scale=None)
+    c.load_state_dict({**state, "memory": old})
+    np.testing.assert_array_equal(c.memory.s, a.memory.s)
+    assert c.memory.max_prio == 1.0
