@@ -4,6 +4,7 @@ how the runs were scheduled."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from lhd_mujoco.cli.experiment import main
@@ -93,6 +94,26 @@ def test_a_killed_study_reuses_finished_runs_and_resumes_the_interrupted(tmp_pat
         mine, theirs = (Run(tmp_path / d / spec.name) for d in ("study", "ref"))
         assert strip(mine.rows()) == strip(theirs.rows())
         assert mine.logs.read_bytes() == theirs.logs.read_bytes()
+
+
+def test_network_summary_counts_convergence_as_the_papers_rows_do() -> None:
+    """``studies.network.summary``: the first episode from which 16 of 20 reach the goal (the
+    window from episode 36 holds episodes 40-55), and from which that holds to the end (None
+    where a run falls back)."""
+    from lhd_mujoco.studies.network import summary
+
+    def rows(success: np.ndarray) -> dict[str, np.ndarray]:
+        n = len(success)
+        return {"success": success, "progress": 80.0 * success, "wall_time": np.ones(n)}
+
+    held = np.r_[np.zeros(40), np.ones(60)]
+    held[90] = 0  # one miss in a window still leaves 19 of 20
+    s = summary(rows(held), [28.8, 70.3])
+    assert (s["converged"], s["stable_from"], s["goal_first"]) == (36, 36, 40)
+    fell = np.r_[np.zeros(40), np.ones(30), np.zeros(30)]
+    s = summary(rows(fell), [28.8, 70.3])
+    assert (s["converged"], s["stable_from"]) == (36, None)
+    assert s["j2_first"] == 40 and s["goals_per_200"] == [30]
 
 
 def test_network_study_quick_mode_writes_its_report(tmp_path) -> None:

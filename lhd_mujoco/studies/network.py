@@ -22,7 +22,7 @@ import numpy as np
 from lhd_mujoco.envs.scenario import resolve_scenario
 from lhd_mujoco.learning.evaluate import evaluate
 from lhd_mujoco.learning.experiment import load_experiment
-from lhd_mujoco.studies.paper import RunSpec, ci95, load_rows, seeds_provenance
+from lhd_mujoco.studies.paper import RunSpec, ci95, converged_at, load_rows, seeds_provenance
 
 EXPERIMENT = "tcb_dqn_network_dispatch"
 #: An intersection counts as passed when the front axle gets this far beyond it [m].
@@ -63,6 +63,9 @@ def summary(rows: dict[str, np.ndarray], junctions: list[float]) -> dict[str, An
     out["goals"] = int(goal.sum())
     out[f"goals_per_{BLOCK}"] = per_block(goal)
     out["goals_last50"] = int(goal[-50:].sum())
+    # the paper's rows' criterion: 16 of 20 at the goal; and so to the end of training
+    out["converged"] = converged_at(goal)
+    out["stable_from"] = converged_at(goal, to_the_end=True)
     out["furthest_m"] = float(prog.max()) if n else None
     out["wall_s"] = float(rows["wall_time"].sum()) if n else 0.0
     return out
@@ -122,8 +125,9 @@ def write_report(
         "noise, so every greedy episode is this one).\n"
     )
     head = "| seed | 1st intersection first passed | 2nd first passed | goal first reached "
-    head += f"| goals per {BLOCK} episodes | goals in the last 50 | greedy | training |"
-    md += [head, "|---" * 8 + "|"]
+    head += f"| goals per {BLOCK} episodes | goals in the last 50 | converged (16 of 20) "
+    head += "| stable to the end from | greedy | training |"
+    md += [head, "|---" * 10 + "|"]
     for s in per_seed:
         g = s["greedy"]
         outcome = "goal" if g["goal"] else "crash" if g["crash"] else "time out"
@@ -134,6 +138,8 @@ def write_report(
             _episode(s["goal_first"]),
             " ".join(str(v) for v in s[f"goals_per_{BLOCK}"]),
             str(s["goals_last50"]),
+            _episode(s["converged"]),
+            _episode(s["stable_from"]),
             f"{outcome} ({g['return']:.0f})",
             f"{s['wall_s'] / 60:.0f} min",
         ]
@@ -144,7 +150,11 @@ def write_report(
         mean, half = ci95(firsts)
         line += f"; the first goal at episode {mean:.0f} ± {half:.0f} (95 % t interval)"
     greedy_goals = sum(s["greedy"]["goal"] for s in per_seed)
-    md.append(line + f"; {greedy_goals} of {len(per_seed)} final greedy policies drive it.\n")
+    line += f"; {greedy_goals} of {len(per_seed)} final greedy policies drive it"
+    conv = sum(s["converged"] is not None for s in per_seed)
+    stable = sum(s["stable_from"] is not None for s in per_seed)
+    line += f"; {conv} converge (16 of 20 episodes at the goal), {stable} stay so to the end"
+    md.append(line + ".\n")
     md.append("![goals per 100 episodes](figures/network_dispatch.png)\n")
     figs = out / "figures"
     figs.mkdir(parents=True, exist_ok=True)
