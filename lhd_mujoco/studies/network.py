@@ -153,7 +153,8 @@ def write_report(
     line += f"; {greedy_goals} of {len(per_seed)} final greedy policies drive it"
     conv = sum(s["converged"] is not None for s in per_seed)
     stable = sum(s["stable_from"] is not None for s in per_seed)
-    line += f"; {conv} converge (16 of 20 episodes at the goal), {stable} stay so to the end"
+    line += f"; {conv} converge (16 of 20 episodes at the goal), {stable} "
+    line += "holds it to the end" if stable == 1 else "hold it to the end"
     md.append(line + ".\n")
     md.append("![goals per 100 episodes](figures/network_dispatch.png)\n")
     figs = out / "figures"
