@@ -488,7 +488,8 @@ class DQNCfg:
     """Prioritised replay (Schaul et al. 2016): a transition is drawn with probability in
     proportion to (|its last TD error| + 0.01) ** priority, new ones at the largest priority
     so far; 0 draws uniformly (the paper's DQN). The few transitions where one decision ends
-    on a wall or at the goal then keep being learned from."""
+    on a wall or at the goal then keep being learned from (on the dispatch network, 0.6 did
+    worse than uniform draws: docs/beyond_the_paper.md, "A steadier learner")."""
     priority_beta: float = 0.5
     """With ``priority`` > 0: importance weights (N P(i)) ** -priority_beta, over their
     largest, on each transition's loss (1 corrects the sampling bias fully)."""

@@ -31,7 +31,7 @@ class QNetwork(nn.Module):
         return self.out(torch.relu(self.hidden(state * self.inv_scale)))
 
 
-#: Added to a transition's |TD error| for its priority (no transition is never drawn again).
+#: Added to a transition's |TD error| for its priority (so every transition can be drawn again).
 PRIORITY_EPS = 0.01
 
 

@@ -242,7 +242,8 @@ def rebuild_static_bvh(model: mujoco.MjModel) -> None:
     boxes' surface areas times their leaf counts is least (every split of the leaves sorted
     along each axis by their centres is tried), the split that makes a random box the fewest
     node tests. The leaves, their boxes and the node count are MuJoCo's, so every geom pair
-    the midphase tests is tested as before (the contacts are the same, in another order)."""
+    the midphase tests is tested as before, and MuJoCo sorts each body pair's contacts after
+    the walk: the contacts are the same, in the same order."""
     adr, num = int(model.body_bvhadr[0]), int(model.body_bvhnum[0])
     if num <= 3:
         return
@@ -266,7 +267,7 @@ def rebuild_static_bvh(model: mujoco.MjModel) -> None:
         e = b - a
         return e[:, 0] * e[:, 1] + e[:, 1] * e[:, 2] + e[:, 2] * e[:, 0]
 
-    # (node index, its parent's slot to fill, depth, its leaves along each axis)
+    # (the parent node, the depth, the node's leaves sorted along each axis)
     stack: list[tuple[int, int, list[np.ndarray]]] = [(-1, 0, orders)]
     count = 0
     while stack:
@@ -360,7 +361,7 @@ def _tunnel_subset(
             crop = _crop_radar(meshdir / mesh.get("file"), radar_box)
             if crop is None:  # nothing the rays can reach: no surface
                 asset.remove(mesh)
-                for parent in root.iter():
+                for parent in list(root.iter()):
                     for g in [g for g in parent.findall("geom") if g.get("mesh") == name]:
                         parent.remove(g)
             else:
