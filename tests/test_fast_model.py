@@ -31,17 +31,21 @@ def drive(env: LhdTunnelEnv, seed: int = 0) -> tuple[np.ndarray, list[bool]]:
     return np.array(qpos), crashes
 
 
+def intersection(tiles: bool = True, radar: dict | None = None, **sim) -> LhdTunnelEnv:
+    """The wall-follower in the ``intersection`` scenario, crashes not ending it, 8 m tiles
+    (or the full model), these RadarCfg and other SimCfg settings."""
+    return LhdTunnelEnv(
+        scenario="intersection",
+        follower_action=True,
+        terminate_on_crash=False,
+        sim={"tiles": tiles, "tile_size": 8.0, **sim},
+        radar=radar or {},
+    )
+
+
 @pytest.fixture(scope="module")
 def envs() -> dict[bool, LhdTunnelEnv]:
-    return {
-        tiles: LhdTunnelEnv(
-            scenario="intersection",
-            follower_action=True,
-            terminate_on_crash=False,
-            sim={"tiles": tiles, "tile_size": 8.0},
-        )
-        for tiles in (False, True)
-    }
+    return {tiles: intersection(tiles) for tiles in (False, True)}
 
 
 def test_tiles_are_fewer_geoms(envs):
@@ -119,12 +123,7 @@ def test_static_geoms_placed_once_same_trajectory(envs):
     not every step) drives the same route to the bit, in the tiled and the full model, and
     leaves the wall hulls where MuJoCo's default places them."""
     for tiles in (False, True):
-        every = LhdTunnelEnv(
-            scenario="intersection",
-            follower_action=True,
-            terminate_on_crash=False,
-            sim={"tiles": tiles, "tile_size": 8.0, "static_once": False},
-        )
+        every = intersection(tiles, static_once=False)
         assert not every.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
         assert envs[tiles].model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
         a, ca = drive(every)
@@ -185,12 +184,7 @@ def test_floor_pieces_fill_the_long_boxes_and_scrape_like_them():
 def test_tight_static_bvh_holds_the_hulls_and_changes_nothing(envs):
     """``sim.tight_bvh``: every leaf box of the world body holds its mesh's vertices, every
     box lies within MuJoCo's own, and the route is driven to the bit as with MuJoCo's boxes."""
-    loose = LhdTunnelEnv(
-        scenario="intersection",
-        follower_action=True,
-        terminate_on_crash=False,
-        sim={"tiles": True, "tile_size": 8.0, "tight_bvh": False},
-    )
+    loose = intersection(tight_bvh=False)
     a, ca = drive(loose)
     b, cb = drive(envs[True])
     assert ca == cb
@@ -224,12 +218,7 @@ def test_sah_static_bvh_is_a_tree_of_the_same_leaves_and_changes_nothing(envs):
     """``sim.sah_bvh``: the world body's tree is a binary tree over MuJoCo's leaves (each geom
     once, in pre-order, every box holding its children's), and the route is driven to the
     bit as with MuJoCo's median-split tree."""
-    median = LhdTunnelEnv(
-        scenario="intersection",
-        follower_action=True,
-        terminate_on_crash=False,
-        sim={"tiles": True, "tile_size": 8.0, "sah_bvh": False},
-    )
+    median = intersection(sah_bvh=False)
     a, ca = drive(median)
     b, cb = drive(envs[True])
     assert ca == cb
@@ -321,13 +310,7 @@ def test_tile_radar_surface_holds_every_ray_the_tile_can_cast():
 def test_tile_radar_reads_what_the_whole_surface_gives():
     """Along a drive through several tiles, the radar cast in the tile (its cropped surface)
     and in the full model at the same state read the same, look-ahead rays included."""
-    tiled = LhdTunnelEnv(
-        scenario="intersection",
-        follower_action=True,
-        terminate_on_crash=False,
-        sim={"tiles": True, "tile_size": 8.0},
-        radar=FAR_RADAR,
-    )
+    tiled = intersection(radar=FAR_RADAR)
     full = LhdTunnelEnv(scenario="intersection", sim={"tiles": False}, radar=FAR_RADAR)
     tiled.reset(seed=0)
     fm, fd = full.model, full.data
