@@ -84,11 +84,18 @@ def machine_reach(model: mujoco.MjModel, data: mujoco.MjData, root_body: int) ->
     return float((d + model.geom_rbound[lhd]).max())
 
 
-def lhd_reach(lhd: LhdCfg) -> float:
-    """:func:`machine_reach` of the machine ``lhd`` alone (compiled without a tunnel) [m]."""
+def _machine_alone(lhd: LhdCfg) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The machine ``lhd`` compiled without a tunnel, placed at rest (geoms and cameras)."""
     model = lhd_spec(lhd).compile()
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
+    mujoco.mj_camlight(model, data)  # the cameras are placed here, not in mj_kinematics
+    return model, data
+
+
+def lhd_reach(lhd: LhdCfg) -> float:
+    """:func:`machine_reach` of the machine ``lhd`` alone (compiled without a tunnel) [m]."""
+    model, data = _machine_alone(lhd)
     return machine_reach(model, data, model.body(C.REAR_FRAME).id)
 
 
@@ -97,10 +104,7 @@ def radar_reach(lhd: LhdCfg, radar: RadarCfg) -> float:
     the radar cameras' farthest plan distance from it (the machine compiled alone, straight:
     the front frame turned about the hinge only comes nearer), the highest extra front fan,
     the longest ray (a fan's box boundary or the look-ahead range) and REACH_PAD."""
-    model = lhd_spec(lhd).compile()
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_camlight(model, data)  # the cameras are placed here, not in mj_kinematics
+    model, data = _machine_alone(lhd)
     root = model.body(C.REAR_FRAME).id
     cams = [model.camera(name).id for name in C.RADARS]
     origin = float(np.linalg.norm(data.cam_xpos[cams, :2] - data.xpos[root, :2], axis=1).max())
