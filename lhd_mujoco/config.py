@@ -493,6 +493,20 @@ class DQNCfg:
     priority_beta: float = 0.5
     """With ``priority`` > 0: importance weights (N P(i)) ** -priority_beta, over their
     largest, on each transition's loss (1 corrects the sampling bias fully)."""
+    demo_fraction: float = 0.0
+    """DQfD (Hester et al. 2018): with ``ExperimentCfg.demo_episodes``, the scripted episodes
+    that reach the goal are kept for the whole run in a memory of their own, this share of
+    every batch is drawn from it, and their actions are taught with a large-margin loss as
+    well as the TD loss. 0: the scripted transitions go into the replay memory as the
+    learner's own (and age out of it)."""
+    demo_margin: float = 0.8
+    """DQfD's margin [Q units]: the loss on a demonstration is max over actions of Q(s, a)
+    plus this margin for every action but the scripted one, less Q(s, scripted action)."""
+    demo_weight: float = 1.0
+    """Weight of the large-margin loss beside the TD loss (DQfD's lambda_2)."""
+    demo_pretrain: int = 0
+    """Learning steps on the demonstrations alone before the first training episode (DQfD's
+    pre-training phase)."""
     grad_clip: float = 10.0
     """Largest gradient norm (0 = no clipping)."""
     scale_inputs: bool = True

@@ -1,5 +1,5 @@
 """The DQN learner's replay memory: uniform and prioritised sampling, priorities after
-learning, and checkpoints of both."""
+learning, DQfD's demonstration memory and large-margin loss, and checkpoints of them."""
 
 from __future__ import annotations
 
@@ -84,3 +84,76 @@ def test_priorities_survive_a_checkpoint_and_old_checkpoints_load() -> None:
     c.load_state_dict({**state, "memory": old})
     np.testing.assert_array_equal(c.memory.s, a.memory.s)
     assert c.memory.max_prio == 1.0
+
+
+def demonstrations(rng: np.random.Generator, n: int) -> list[tuple]:
+    """Terminal transitions whose scripted action is 1 where the first state is positive and 0
+    elsewhere, every reward 0: the TD loss alone has nothing to prefer either action by."""
+    out = []
+    for _ in range(n):
+        s = rng.uniform(-1.0, 1.0, size=2).astype(np.float32)
+        out.append((s, int(s[0] > 0), 0.0, s, True, 1))
+    return out
+
+
+def agrees(agent: DQNAgent, rng: np.random.Generator, n: int = 400) -> float:
+    """The share of fresh states where the greedy action is the scripted one."""
+    states = rng.uniform(-1.0, 1.0, size=(n, 2)).astype(np.float32)
+    return float(np.mean([agent.act(s, greedy=True)[0] == int(s[0] > 0) for s in states]))
+
+
+def dqfd(**over) -> DQNCfg:
+    base = dict(hidden=16, batch_size=32, learning_rate=0.01, memory=50, learn_start=32,
+                demo_fraction=0.25, demo_pretrain=400)  # fmt: skip
+    return DQNCfg(**{**base, **over})
+
+
+def test_dqfd_pretraining_teaches_the_scripted_actions_and_they_stay() -> None:
+    """Pre-trained on demonstrations, the greedy policy takes the scripted action on states it
+    never saw, by the margin; with the margin loss weighed 0 it does not. Its own transitions
+    (here all with the other action, rewarded 0 as well) then overwrite the replay memory many
+    times, and the demonstrations, drawn into every batch, still hold the policy."""
+    rng = np.random.default_rng(0)
+    demos = demonstrations(rng, 300)
+    taught = DQNAgent(2, 2, dqfd(), seed=0, scale=None)
+    taught.store_demonstrations(demos)
+    assert taught.demos is not None and taught.demos.size == 300 and taught.memory.size == 0
+    assert taught.learn_steps == 400
+    assert agrees(taught, np.random.default_rng(1)) > 0.95
+    q = np.array([taught.q_values(s) for s, a, *_ in demos])
+    a = np.array([t[1] for t in demos])
+    gap = q[np.arange(300), a] - q[np.arange(300), 1 - a]
+    assert np.median(gap) > 0.5 * dqfd().demo_margin
+    untaught = DQNAgent(2, 2, dqfd(demo_weight=0.0), seed=0, scale=None)
+    untaught.store_demonstrations(demos)
+    assert agrees(untaught, np.random.default_rng(1)) < 0.8
+    for _ in range(400):  # 8 times the replay memory
+        s = rng.uniform(-1.0, 1.0, size=2).astype(np.float32)
+        taught.decisions += 1
+        taught.observe(s, int(s[0] <= 0), 0.0, s, True)
+    assert taught.demos.size == 300 and taught.memory.size == 50
+    assert agrees(taught, np.random.default_rng(2)) > 0.9
+
+
+def test_without_dqfd_demonstrations_go_into_the_replay_memory() -> None:
+    agent = DQNAgent(2, 2, DQNCfg(memory=500), seed=0, scale=None)
+    demos = demonstrations(np.random.default_rng(0), 20)
+    agent.store_demonstrations(demos)
+    assert agent.demos is None and agent.memory.size == 20
+    np.testing.assert_array_equal(agent.memory.a[:20], [t[1] for t in demos])
+    with pytest.raises(ValueError, match="at least one demonstration"):
+        DQNAgent(2, 2, dqfd(), seed=0, scale=None).store_demonstrations([])
+
+
+def test_demonstrations_survive_a_checkpoint() -> None:
+    """A resumed DQfD run holds the same demonstrations and learns the same next step."""
+    a = DQNAgent(2, 2, dqfd(demo_pretrain=5, learn_start=4), seed=1, scale=None)
+    a.store_demonstrations(demonstrations(np.random.default_rng(0), 40))
+    for i in range(6):
+        a.observe(np.array([i, 0.0]), i % 2, float(i), np.array([i, 1.0]), i == 5)
+    b = DQNAgent(2, 2, dqfd(demo_pretrain=5, learn_start=4), seed=2, scale=None)
+    b.load_state_dict(a.state_dict())
+    assert b.demos is not None
+    np.testing.assert_array_equal(a.demos.s, b.demos.s)
+    np.testing.assert_array_equal(a.demos.a, b.demos.a)
+    assert a.learn().loss == b.learn().loss

@@ -305,3 +305,42 @@ def test_demonstrations_fill_the_memory_before_training(tmp_path) -> None:
     refused = load_experiment("tcb_dqn_procedural", [*QUICK, "demo_episodes=2"])
     with pytest.raises(ValueError, match="demo_episodes needs a route action set"):
         train(refused, tmp_path / "d", progress=False)
+
+
+def test_dqfd_keeps_the_scripted_episodes_that_reach_the_goal(tmp_path) -> None:
+    """``dqn.demo_fraction``: the scripted episodes that reached the goal, and only those,
+    become the run's demonstration memory, kept in its checkpoints; the same seed gives the
+    same curve; DQfD without demonstrations, or with prioritised replay, is refused."""
+    from lhd_mujoco.envs.make import make_env
+    from lhd_mujoco.learning.demonstrations import fill_memory
+    from lhd_mujoco.learning.dqn import DQNAgent
+    from lhd_mujoco.learning.workers import EnvSpec
+
+    crossing = str(Path(__file__).parents[1] / "configs/scenarios/procedural_crossing.toml")
+    route = [*QUICK, "env.action_set='tcb_route_track'", f"env.routes={[crossing]!r}"]
+    dqfd = [*route, "demo_episodes=2", "dqn.demo_fraction=0.25", "dqn.demo_pretrain=10"]
+    cfg = load_experiment("tcb_dqn_procedural", dqfd)
+    env = make_env(cfg.env, cfg.algorithm)
+    spec = EnvSpec.of(env)
+    agent = DQNAgent(spec.n_inputs, spec.n_actions, cfg.dqn, cfg.seed, spec.observation_scale)
+    # a start that crashes at once (turned onto the wall), then one from the route's start
+    crash = load_experiment("tcb_dqn_procedural", [*dqfd, "env.start_yaw_noise=80"])
+    crash_env = make_env(crash.env, crash.algorithm)
+    with pytest.raises(ValueError, match="none of the 1 scripted episodes reached the goal"):
+        fill_memory(crash_env, agent, [3])
+    assert agent.demos is None and agent.memory.size == 0
+    goals, stored = fill_memory(env, agent, [11])
+    assert goals == 1 and agent.demos is not None and agent.demos.size == stored > 1
+    assert agent.memory.size == 0 and agent.learn_steps == 10
+    assert agent.demos.done[:stored].sum() == 1  # one episode, ending at the goal
+    a = train(cfg, tmp_path / "a", progress=False)
+    b = train(cfg, tmp_path / "b", progress=False)
+    assert rows_without_time(a) == rows_without_time(b)
+    last = torch.load(sorted(a.checkpoints.glob("*.pt"))[-1])
+    assert last["agent"]["demos"]["size"] > 1
+    for extra, message in (
+        (["dqn.demo_fraction=0.25"], "needs demo_episodes"),
+        (["demo_episodes=2", "dqn.demo_fraction=0.25", "dqn.priority=0.6"], "do not go together"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            train(load_experiment("tcb_dqn_procedural", [*route, *extra]), tmp_path / "x")

@@ -11,7 +11,11 @@ tiles (``SimCfg.tiles``), timed in the same run after a warm-up episode (tiles c
 ``--tiles 'tile_size=3 tile_margin=8'`` (repeatable) adds tiled columns with other settings
 (``tiles=false`` in one makes it a full-model column: ``tiles=false static_once=false
 floor_piece=0`` is the full model with the earlier physics settings),
-``--drift-dir`` / ``--mine-dir`` rows for other imports (folders under meshes/).
+``--drift-dir`` / ``--mine-dir`` rows for other imports (folders under meshes/);
+``--machine lhd_3t --real-scan-follower`` drives every row with the class and the follower of
+the real-scan experiments (the real drifts are too narrow for the default 14-t class: its
+wall-follower touches a wall from the second decision on; the ``touch`` column says how
+much of each row was driven in contact).
 
 Each decision holds its action for 1 s of simulated time (the paper's step). Policies are
 seeded random choices; episodes are reset when they end (reset time is included).
@@ -104,14 +108,24 @@ def _imported_scenario(folders, along, s0: float) -> dict | None:
     }
 
 
+#: ``--real-scan-follower``: the wall-follower the real-scan experiments drive with (centre
+#: steering, the layered front radar; ``tests/tunnel_fixtures.main_drift_follower``).
+REAL_SCAN_FOLLOWER = {
+    "follower": {"steering": "centre"},
+    "radar": {"front_rays": 33, "front_layers": (0.2, 0.45, 0.9)},
+}
+
+
 def follower_rtf(
     env, decisions: int, seed: int = 0, clock=time.perf_counter
-) -> tuple[float, float]:
+) -> tuple[float, float, float]:
     """Simulated seconds per wall second of the wall-follower driving (crashes do not end it),
-    and the share of the wall time spent casting the radar (at the control rate). ``clock``:
-    ``time.process_time`` counts this process's CPU time instead (``--cpu-time``)."""
+    the share of the wall time spent casting the radar (at the control rate), and the share
+    of its decisions that ended in contact with the tunnel. ``clock``: ``time.process_time``
+    counts this process's CPU time instead (``--cpu-time``)."""
     radar, cast = env.radar, env.radar.cast
     spent = [0.0]
+    touching = 0
 
     def timed(*args):
         t = clock()
@@ -124,14 +138,17 @@ def follower_rtf(
     try:
         t0 = clock()
         sim0 = env.data.time
+        done = 0
         for _ in range(decisions):
-            _, _, term, trunc, _ = env.step(env.follow_action)
+            _, _, term, trunc, info = env.step(env.follow_action)
+            touching += bool(info["crashed"])
+            done += 1
             if term or trunc:
                 break
         wall = clock() - t0
     finally:
         del radar.cast
-    return (env.data.time - sim0) / wall, spent[0] / wall
+    return (env.data.time - sim0) / wall, spent[0] / wall, touching / max(done, 1)
 
 
 def rtf_table(
@@ -144,9 +161,11 @@ def rtf_table(
     box: bool = True,
     machine: str | None = None,
     clock=time.perf_counter,
+    real_scan_follower: bool = False,
 ) -> None:
     """``variants``: SimCfg overrides, a tiled column each (default: one, the defaults);
-    ``clock``: see :func:`follower_rtf`."""
+    ``clock``: see :func:`follower_rtf`; ``real_scan_follower``: every row driven by
+    :data:`REAL_SCAN_FOLLOWER` (else the paper's wall-follower and radar)."""
     variants = variants or [{}]
     rows = []
     if box:
@@ -166,15 +185,23 @@ def rtf_table(
         f"wall-follower, 1 s decisions, {decisions} decisions, best of {repeats} after a "
         f"warm-up episode (the range of the {repeats} in brackets); crashes do not end the run; "
         f"machine {machine or 'default'}; "
+        f"{'the real-scan follower' if real_scan_follower else 'the paper follower'}; "
         f"{'CPU time of this process' if clock is time.process_time else 'wall time'}"
     )
     for i, v in enumerate(variants):
         print(f"  tiles {i}: {v or 'SimCfg defaults'}")
     head = f"{'tunnel':34s} {'geoms full':>10s} {'RTF full':>9s} {'range':>9s} {'radar':>6s}"
+    head += f" {'touch':>6s}"
     for i in range(len(variants)):
         head += f" | {f'geoms t{i}':>9s} {f'RTF t{i}':>7s} {'range':>9s} {'radar':>6s}"
-    print(head + "   (geoms t: mean over the tiles compiled; radar: share of the wall time)")
+        head += f" {'touch':>6s}"
+    print(
+        head + "   (geoms t: mean over the tiles compiled; radar: share of the wall time; "
+        "touch: share of the decisions that ended touching the tunnel)"
+    )
     extra = {"lhd": preset(machine)} if machine else {}
+    if real_scan_follower:
+        extra.update(REAL_SCAN_FOLLOWER)
     for name, scen in rows:
         line = f"{name:34s}"
         for sim in [None, *variants]:
@@ -189,13 +216,13 @@ def rtf_table(
             )
             follower_rtf(env, decisions)
             runs = [follower_rtf(env, decisions, clock=clock) for _ in range(repeats)]
-            rtf, radar = max(runs)
-            spread = f"{min(r for r, _ in runs):.0f}-{rtf:.0f}"
+            rtf, radar, touch = max(runs)
+            spread = f"{min(r for r, _, _ in runs):.0f}-{rtf:.0f}"
             models = env.tiles.compiled() if env.tiles is not None else [env.model]
             geoms = f"{np.mean([m.ngeom for m in models]):.0f}"
             sep = " " if sim is None else " | "
             line += f"{sep}{geoms:>9s} {rtf:{9 if sim is None else 7}.1f} {spread:>9s} "
-            line += f"{100 * radar:5.1f}%"
+            line += f"{100 * radar:5.1f}% {100 * touch:5.0f}%"
             env.close()
         print(line, flush=True)
 
@@ -226,6 +253,13 @@ def main() -> None:
     )
     parser.add_argument("--machine", help="--rtf-table: a machine preset (default lhd_14t)")
     parser.add_argument(
+        "--real-scan-follower",
+        action="store_true",
+        help="--rtf-table: every row driven by the follower of the real-scan experiments "
+        "(centre steering, 33 front rays in layers; use it with --machine lhd_3t, the class "
+        "the real drifts are wide enough for)",
+    )
+    parser.add_argument(
         "--cpu-time",
         action="store_true",
         help="--rtf-table: simulated seconds per second of this process's CPU time (less "
@@ -251,6 +285,7 @@ def main() -> None:
             not args.no_box,
             args.machine,
             time.process_time if args.cpu_time else time.perf_counter,
+            args.real_scan_follower,
         )
         return
     t0 = time.perf_counter()

@@ -1,5 +1,6 @@
 """A scripted driver for the route-conditioned TCB actions, and its episodes as demonstrations
-that fill a learner's replay memory before it trains (``ExperimentCfg.demo_episodes``).
+for a learner before it trains (``ExperimentCfg.demo_episodes``): in its replay memory, or
+(DQfD, ``DQNCfg.demo_fraction``) in a memory of their own with a large-margin loss.
 
 Where the TCB gives it control, :class:`ScriptedRouteAgent` decides as a route follower would:
 pure pursuit's articulation towards the route ``ROUTE_LOOKAHEAD`` m ahead, rounded to the
@@ -53,18 +54,32 @@ class ScriptedRouteAgent:
 
 
 def fill_memory(env: gym.Env, agent: DQNAgent, seeds: list[int]) -> tuple[int, int]:
-    """One episode of :class:`ScriptedRouteAgent` per seed of ``seeds``; every transition it
-    makes goes into ``agent``'s replay memory as the learner's own would (the agent's decision
-    count, and so its exploration schedule, is left as it is). Returns the episodes that
-    reached the goal and the transitions stored."""
+    """One episode of :class:`ScriptedRouteAgent` per seed of ``seeds``, handed to ``agent``
+    (:meth:`DQNAgent.store_demonstrations`; the agent's decision count, and so its exploration
+    schedule, is left as it is). Without DQfD (``dqn.demo_fraction`` = 0) every transition is
+    stored, as the learner's own would be; with it, only those of episodes that reached the
+    goal, as the actions to teach. Returns the episodes that reached the goal and the
+    transitions stored."""
     scripted = ScriptedRouteAgent(env)
-    stored = goals = 0
+    keep_all = agent.cfg.demo_fraction <= 0
+    kept: list[tuple] = []
+    episode: list[tuple] = []  # the current one's transitions
+    goals = 0
 
     def store(obs, action, reward, obs2, terminated, info) -> None:
-        nonlocal stored
-        agent.memory.add(obs, action, reward, obs2, terminated, int(info.get("tcb_steps", 1)))
-        stored += 1
+        k = int(info.get("tcb_steps", 1))
+        episode.append((np.array(obs), action, reward, np.array(obs2), terminated, k))
 
     for seed in seeds:
-        goals += bool(rollout(env, scripted, seed, on_transition=store).success)
-    return goals, stored
+        episode.clear()
+        success = bool(rollout(env, scripted, seed, on_transition=store).success)
+        goals += success
+        if success or keep_all:
+            kept += episode
+    if not kept and not keep_all:
+        raise ValueError(
+            f"none of the {len(seeds)} scripted episodes reached the goal: DQfD "
+            "(dqn.demo_fraction) has no demonstration to learn from"
+        )
+    agent.store_demonstrations(kept)
+    return goals, len(kept)

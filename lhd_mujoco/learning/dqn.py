@@ -120,6 +120,9 @@ class DQNAgent:
         self.target.load_state_dict(self.q.state_dict())
         self.optimizer = torch.optim.Adam(self.q.parameters(), lr=cfg.learning_rate)
         self.memory = ReplayMemory(cfg.memory, n_inputs)
+        self.n_inputs = n_inputs
+        #: DQfD's demonstrations (``DQNCfg.demo_fraction``), kept for the whole run
+        self.demos: ReplayMemory | None = None
         self.decisions = 0
         self.learn_steps = 0
 
@@ -157,6 +160,23 @@ class DQNAgent:
                 return int(self.rng.integers(self.n_actions)), q
         return int(np.argmax(q)), q
 
+    def store_demonstrations(self, transitions: list[tuple]) -> None:
+        """(s, a, r, s', done, k) transitions of a scripted driver. With
+        ``DQNCfg.demo_fraction`` > 0 they become the run's demonstration memory (DQfD) and the
+        network pre-trains on them for ``demo_pretrain`` steps; else they go into the replay
+        memory as the learner's own."""
+        if self.cfg.demo_fraction <= 0:
+            for t in transitions:
+                self.memory.add(*t)
+            return
+        if not transitions:
+            raise ValueError("DQfD (dqn.demo_fraction > 0) needs at least one demonstration")
+        self.demos = ReplayMemory(len(transitions), self.n_inputs)
+        for t in transitions:
+            self.demos.add(*t)
+        for _ in range(self.cfg.demo_pretrain):
+            self.learn(demos_only=True)
+
     def observe(self, s, a: int, r: float, s2, done: bool, k: int = 1) -> LearnStats | None:
         """Store a transition and learn if it is time to."""
         self.memory.add(s, a, r, s2, done, k)
@@ -165,12 +185,21 @@ class DQNAgent:
             return None
         return self.learn()
 
-    def learn(self) -> LearnStats:
+    def learn(self, demos_only: bool = False) -> LearnStats:
+        """One gradient step on a batch of the replay memory (and, with DQfD, of the
+        demonstrations: the last ``n_demo`` rows of the batch; all of it if ``demos_only``)."""
         c = self.cfg
+        n_demo = 0
+        if self.demos is not None:
+            n_demo = c.batch_size if demos_only else round(c.batch_size * c.demo_fraction)
         if c.priority > 0:
             idx, weight, batch = self.memory.sample_prioritised(
                 self.rng, c.batch_size, c.priority, c.priority_beta
             )
+        elif n_demo:
+            own = self.memory.sample(self.rng, c.batch_size - n_demo)
+            demo = self.demos.sample(self.rng, n_demo)
+            batch = tuple(torch.cat(pair) for pair in zip(own, demo, strict=True))
         else:
             batch = self.memory.sample(self.rng, c.batch_size)
         s, a, r, s2, done, k = batch
@@ -181,13 +210,19 @@ class DQNAgent:
             else:
                 bootstrap = self.target(s2).max(dim=1).values
             target = r + (c.gamma**k) * (1.0 - done) * bootstrap
-        q_sa = self.q(s).gather(1, a[:, None])[:, 0]
+        q_all = self.q(s)
+        q_sa = q_all.gather(1, a[:, None])[:, 0]
         fn = nn.functional.smooth_l1_loss if c.loss == "huber" else nn.functional.mse_loss
         if c.priority > 0:
             loss = (weight * fn(q_sa, target, reduction="none")).mean()
             self.memory.update_priorities(idx, (target - q_sa).detach().numpy())
         else:
             loss = fn(q_sa, target)
+        if n_demo:  # DQfD's large-margin loss: the scripted action above the others
+            q_demo, a_demo = q_all[-n_demo:], a[-n_demo:, None]
+            margin = torch.full_like(q_demo, c.demo_margin).scatter_(1, a_demo, 0.0)
+            above = (q_demo + margin).max(dim=1).values - q_demo.gather(1, a_demo)[:, 0]
+            loss = loss + c.demo_weight * above.mean()
         self.optimizer.zero_grad()
         loss.backward()
         if c.grad_clip > 0:
@@ -205,6 +240,7 @@ class DQNAgent:
             "target": self.target.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "memory": self.memory.state_dict(),
+            **({"demos": self.demos.state_dict()} if self.demos is not None else {}),
             "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
             "decisions": self.decisions,
@@ -216,6 +252,9 @@ class DQNAgent:
         self.target.load_state_dict(state["target"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.memory.load_state_dict(state["memory"])
+        if "demos" in state:
+            self.demos = ReplayMemory(len(state["demos"]["a"]), self.n_inputs)
+            self.demos.load_state_dict(state["demos"])
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
         self.decisions = int(state["decisions"])

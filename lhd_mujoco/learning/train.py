@@ -233,6 +233,12 @@ def train(
             f"{cfg.name}: demo_episodes needs a route action set ({', '.join(ROUTE_SETS)}), "
             f"not {cfg.env.action_set!r}"
         )
+    if cfg.dqn.demo_fraction > 0 and not cfg.demo_episodes:
+        raise ValueError(f"{cfg.name}: dqn.demo_fraction (DQfD) needs demo_episodes > 0")
+    if cfg.dqn.demo_fraction > 0 and cfg.dqn.priority > 0:
+        raise ValueError(f"{cfg.name}: dqn.demo_fraction and dqn.priority do not go together")
+    if not 0 <= cfg.dqn.demo_fraction < 1:
+        raise ValueError(f"{cfg.name}: dqn.demo_fraction must be in [0, 1)")
     # the lock is held to the end: a second trainer on this folder is refused; ``procs`` holds
     # the worker processes, if any
     with run.lock(), contextlib.ExitStack() as procs:
@@ -275,7 +281,8 @@ def train(
             if progress:
                 print(
                     f"{cfg.name}: {len(seeds)} scripted episodes ({goals} at the goal), "
-                    f"{stored} transitions in the replay memory",
+                    f"{stored} transitions in the "
+                    + ("demonstration memory" if agent.demos is not None else "replay memory"),
                     file=sys.stderr,
                 )
         writer = SummaryWriter(str(run.tb), purge_step=start if start else None)

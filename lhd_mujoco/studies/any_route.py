@@ -28,6 +28,7 @@ from lhd_mujoco.envs.rollout import rollout
 from lhd_mujoco.envs.scenario import resolve_scenario, route_configs
 from lhd_mujoco.learning.demonstrations import ROUTE_SETS, ScriptedRouteAgent
 from lhd_mujoco.learning.evaluate import evaluate
+from lhd_mujoco.learning.experiment import load_experiment
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.runs import Run
 from lhd_mujoco.studies.paper import RunSpec, load_rows, seeds_provenance
@@ -48,10 +49,10 @@ OUTCOME_COLOURS = {"goal": "tab:green", "crash": "tab:red", "time out": "tab:ora
 
 
 def plan_runs(seeds: int, episodes: int) -> list[RunSpec]:
-    return [
-        RunSpec("routes", "any", EXPERIMENT, (f"episodes={episodes}",), seed)
-        for seed in range(seeds)
-    ]
+    over = (f"episodes={episodes}",)
+    if episodes < load_experiment(EXPERIMENT).demo_episodes:  # quick mode: as few scripted
+        over += (f"demo_episodes={episodes}",)
+    return [RunSpec("routes", "any", EXPERIMENT, over, seed) for seed in range(seeds)]
 
 
 def scripted_drive(cfg: ExperimentCfg, log: Callable[[str], None] | None = None) -> list[dict]:
@@ -133,6 +134,24 @@ def seed_summary(root: Path, seed: int) -> dict[str, Any]:
     }
 
 
+def demonstrations_line(cfg: ExperimentCfg) -> str:
+    """The report's sentence on the runs' demonstrations (``demo_episodes``)."""
+    d = cfg.dqn
+    if d.demo_fraction > 0:
+        how = (
+            f"kept for the whole run as its demonstrations (DQfD: {d.demo_fraction:g} of every "
+            f"batch drawn from them, large-margin loss {d.demo_margin:g} weighed "
+            f"{d.demo_weight:g}, {d.demo_pretrain} learning steps on them before the first "
+            "episode; only the episodes that reached the goal)"
+        )
+    else:
+        how = "stored in the replay memory as the learner's own"
+    return (
+        f"Before training, {cfg.demo_episodes} episodes of the scripted agent on the training "
+        f"routes, {how}.\n"
+    )
+
+
 def write_report(
     results: list[dict[str, Any]],
     out: Path,
@@ -182,6 +201,8 @@ def write_report(
         f"what these actions can reach at all; it drives {count(scripted)} of the "
         f"{n_unseen}.\n"
     )
+    if cfg.demo_episodes:
+        md.append(demonstrations_line(cfg))
     head = f"| seed | goals per {BLOCK} training episodes | goals in the last 100 | unseen "
     head += "mine-map routes at the goal | crashes | the same with start noise | trained "
     head += "synthetic routes at the goal |"
