@@ -44,6 +44,26 @@ MARGIN = 0.02
 MIN_GRADE = 0.08
 
 
+_XBODY = mujoco.mjtObj.mjOBJ_XBODY
+
+
+def _chain_reach(model: mujoco.MjModel, geom: int, root: int) -> float:
+    """The farthest [m] geom ``geom``'s frame origin can lie from body ``root``'s origin,
+    whatever the angles of the hinge and ball joints between them (each moves a point by at
+    most twice its anchor's distance from its body's origin); inf through any other joint."""
+    reach, body = float(np.linalg.norm(model.geom_pos[geom])), int(model.geom_bodyid[geom])
+    turning = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_BALL))
+    while body != root:
+        first = int(model.body_jntadr[body])
+        for j in range(first, first + int(model.body_jntnum[body])):
+            if int(model.jnt_type[j]) not in turning:
+                return math.inf
+            reach += 2.0 * float(np.linalg.norm(model.jnt_pos[j]))
+        reach += float(np.linalg.norm(model.body_pos[body]))
+        body = int(model.body_parentid[body])
+    return reach
+
+
 class ClearanceTable:
     """For every vertex of a height field, the least-squares plane of the vertices within
     ``radius`` [m] of it, raised by how far the highest of them stands above it: ``plane``
@@ -130,20 +150,36 @@ class FloorCull:
         self.on = model.geom_conaffinity[self.ids].copy()
         self.off = self.on & ~C.FLOOR_CONTYPE
         aabb = model.geom_aabb[self.ids]  # centre and half sizes in the geom's frame
-        self.centre, self.half = aabb[:, :3].copy(), aabb[:, 3:].copy()
+        centre, self.half = aabb[:, :3].copy(), aabb[:, 3:].copy()
         #: from a geom's frame origin to the farthest corner of its box [m]
-        self.reach = np.linalg.norm(np.abs(aabb[:, :3]) + aabb[:, 3:], axis=1)
-        self.offset = bool(np.any(self.centre != 0.0))
+        self.reach = np.linalg.norm(np.abs(centre) + self.half, axis=1)
+        # its box's lowest point along a normal n lies (R^T n) . centre - |R^T n| . half from
+        # its origin (R: the geom's axes); None where every box is centred on its origin
+        self.centre = centre if np.any(centre != 0.0) else None
         # the table has a border ring: vertex (row, col) of the field is its (row+1, col+1)
-        self.origin = np.array(field.origin) - np.array(field.spacing)
-        self.per_cell = 1.0 / np.array(field.spacing)
-        self.shift = self.origin * self.per_cell
-        self.low, self.high = 0, np.array(field.shape[::-1]) + 1  # (cols, rows)
-        self.stride = np.array([1.0, field.shape[1] + 2.0])  # (col, row) -> flat index
+        origin = np.array(field.origin) - np.array(field.spacing)
+        per_cell = 1.0 / np.array(field.spacing)
+        self.high = np.array(field.shape[::-1]) + 1  # the table's last (col, row)
+        # a world position (x, y, z, -1) times to_cell, truncated: the (col, row) of the
+        # table's vertex nearest it (clipped to the table: its border ring beyond the field)
+        self.to_cell = np.zeros((4, 2))
+        self.to_cell[0, 0], self.to_cell[1, 1] = per_cell
+        self.to_cell[3] = origin * per_cell - 0.5
+        self.stride = np.array([1, field.shape[1] + 2], dtype=np.intp)  # (col, row) -> flat
+        # the same for the root, in Python numbers (scalar code)
+        (self._x0, self._y0), (self._cx, self._cy) = origin.tolist(), per_cell.tolist()
+        self._high = self.high.tolist()
+        # no geom's origin lies farther than this [m] from the root's: with the root's vertex
+        # at least this far inside the table, no geom's needs clipping
+        within = max(_chain_reach(model, g, rear.id) for g in ids) + math.hypot(*field.spacing)
+        self._inner = [math.ceil(within * self._cx), math.ceil(within * self._cy)]
         bodies, self.body_of = np.unique(model.geom_bodyid[self.ids], return_inverse=True)
-        self.body_list = bodies.tolist()  # each geom's body is body_list[body_of[geom]]
-        # the farthest a point within a geom's reach lies from its body's origin [m]
-        self.arm = np.linalg.norm(model.geom_pos[self.ids], axis=1) + self.reach
+        self.bodies = bodies  # each geom's body is bodies[body_of[geom]]
+        self.root = int(root)
+        # the farthest a point within a geom's reach lies from its body's origin [m], as
+        # (geom, body): the geom's where it is on the body (times the bodies' turns)
+        arm = np.linalg.norm(model.geom_pos[self.ids], axis=1) + self.reach
+        self.arm = (self.body_of[:, None] == np.arange(len(bodies))) * arm[:, None]
         self.timestep = float(model.opt.timestep)
         self.root_qvel = int(model.jnt_dofadr[rear.jntadr[0]])
         self.root_qpos = int(model.jnt_qposadr[rear.jntadr[0]])
@@ -156,8 +192,16 @@ class FloorCull:
         self.table = table
         self.planes = table.plane.reshape(-1, 4)
         self.culled = np.zeros(len(self.ids), dtype=bool)
-        self._velocity = np.zeros((len(self.body_list), 6))  # each body's (turn, linear)
-        self._frame = np.zeros((len(self.ids), 3, 5))  # position, velocity, axes: columns
+        self._written = (id(model), self.culled.tobytes())  # the bits as last set
+        self._velocity = np.zeros((len(bodies), 3))  # each body's origin's
+        # per geom, rows x, y, z (and -1: the position's, for the table's lookup), columns
+        # its position, its body's velocity, its box's axes and the velocity again: the
+        # normal times it gives their dot products
+        self._frame = np.zeros((len(self.ids), 4, 6))
+        self._frame[:, 3, 0] = -1.0
+        self._weights = np.ones((len(self.ids), 6))
+        self._weights[:, 2:5] = -self.half
+        self._span = math.nan  # the span the weights are for
         self.active = True
 
     def update(self, model: mujoco.MjModel, data: mujoco.MjData, horizon: float) -> None:
@@ -169,51 +213,69 @@ class FloorCull:
         ids = self.ids
         vx, vy = data.qvel[self.root_qvel : self.root_qvel + 2].tolist()
         if math.hypot(vx, vy) * horizon > self.travel:
-            self.culled[:] = False
-            model.geom_conaffinity[ids] = self.on
+            self._set(model, np.zeros(len(ids), dtype=bool))
             return
         x, y = data.qpos[self.root_qpos : self.root_qpos + 2].tolist()
-        col = min(max(round((x - self.origin[0]) * self.per_cell[0]), 0), self.high[0])
-        row = min(max(round((y - self.origin[1]) * self.per_cell[1]), 0), self.high[1])
+        (cols, rows), (col_in, row_in) = self._high, self._inner
+        col = min(max(round((x - self._x0) * self._cx), 0), cols)
+        row = min(max(round((y - self._y0) * self._cy), 0), rows)
         if self.table.plane[row, col, 2] > self.level:  # a level floor there: not worth it
-            if self.culled.any():
-                self.culled[:] = False
-                model.geom_conaffinity[ids] = self.on
+            self._set(model, np.zeros(len(ids), dtype=bool))
             return
         span = horizon + self.timestep
-        pos = data.geom_xpos[ids]
-        # the table's vertex nearest each geom's frame origin (its border ring, whose offset is
-        # inf, for anything beyond the field)
-        at = pos[:, :2] * self.per_cell
-        at -= self.shift
-        np.rint(at, out=at)
-        np.maximum(at, self.low, out=at)
-        np.minimum(at, self.high, out=at)
-        plane = self.planes[(at @ self.stride).astype(np.intp)]
-        normal = plane[:, :3]
+        # small arrays: the fewest numpy calls. The table's vertex nearest each geom's frame
+        # origin (its border ring, whose offset is inf, for anything beyond the field)
+        frame = self._frame
+        frame[:, :3, 0] = data.geom_xpos.take(ids, axis=0)
+        at = (frame[:, :, 0] @ self.to_cell).astype(np.intp)
+        if not (col_in <= col <= cols - col_in and row_in <= row <= rows - row_in):
+            np.minimum(np.maximum(at, 0, out=at), self.high, out=at)
+        plane = self.planes.take(at @ self.stride, axis=0)
         # how fast a point within the geom's reach comes towards the floor: at most its body
         # origin's velocity along the normal, plus the body's turn times the point's distance
-        # from that origin (the velocities at the update)
+        # from that origin (the velocities at the update: MuJoCo's of each body's subtree
+        # centre of mass, moved to the body's origin, as mj_objectVelocity does)
+        cx, cy, cz = data.subtree_com[self.root].tolist()
+        turn, linear = [], []
+        for (wx, wy, wz, lx, ly, lz), (px, py, pz) in zip(
+            data.cvel.take(self.bodies, axis=0).tolist(),
+            data.xpos.take(self.bodies, axis=0).tolist(),
+            strict=True,
+        ):  # a few bodies: scalar code
+            rx, ry, rz = px - cx, py - cy, pz - cz
+            linear.append((lx + wy * rz - wz * ry, ly + wz * rx - wx * rz, lz + wx * ry - wy * rx))
+            turn.append(span * math.sqrt(wx * wx + wy * wy + wz * wz))
         vel = self._velocity
-        for k, b in enumerate(self.body_list):  # a few bodies: one MuJoCo call each
-            mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, b, vel[k], 0)
-        vel = vel[self.body_of]
-        # the normal against each geom's position, its body's velocity and its box's axes
-        frame = self._frame
-        frame[:, :, 0] = pos
-        frame[:, :, 1] = vel[:, 3:]
-        frame[:, :, 2:] = data.geom_xmat[ids].reshape(-1, 3, 3)
-        dots = np.matmul(normal[:, None, :], frame)[:, 0]
-        axes = dots[:, 2:]
-        # the geom's box: its lowest point along the normal, above the raised plane
-        gap = dots[:, 0] - plane[:, 3] - (np.abs(axes) * self.half).sum(axis=1)
-        if self.offset:
-            gap += (axes * self.centre).sum(axis=1)
-        turn = np.sqrt((vel[:, :3] * vel[:, :3]).sum(axis=1))
-        speed = np.maximum(-dots[:, 1], 0.0)
-        speed += turn * self.arm
-        self.culled = gap > speed * span + self.fall(span)
-        model.geom_conaffinity[ids] = np.where(self.culled, self.off, self.on)
+        vel[:] = linear
+        # the normal against each geom's position, its body's velocity (twice) and its box's
+        # axes: n . p, n . v, R^T n and n . v
+        frame[:, :3, 1::4] = vel.take(self.body_of, axis=0)[:, :, None]
+        frame[:, :3, 2:5] = data.geom_xmat.take(ids, axis=0).reshape(-1, 3, 3)
+        dots = np.matmul(plane[:, None, :3], frame[:, :3])[:, 0]
+        # the gap from the box's lowest point to the raised plane, less the most the box can
+        # come towards it in the span: min(n . v, 0) = (n . v - |n . v|) / 2
+        shift = None if self.centre is None else (dots[:, 2:5] * self.centre).sum(axis=1)
+        np.abs(dots[:, 1:5], out=dots[:, 1:5])
+        if span != self._span:  # each geom's weights of (n . p, |n . v|, |R^T n|, n . v)
+            self._weights[:, 1], self._weights[:, 5] = -0.5 * span, 0.5 * span
+            self._span = span
+        dots *= self._weights
+        gap = dots.sum(axis=1)
+        gap -= plane[:, 3]  # inf beyond the field
+        gap -= self.arm @ turn
+        if shift is not None:
+            gap += shift
+        self._set(model, gap > self.fall(span))
+
+    def _set(self, model: mujoco.MjModel, culled: np.ndarray) -> None:
+        """Take the floor bit of the ``culled`` geoms away and give the others theirs (where
+        they are not so already: the model's as last set, a model compiled since with every
+        bit on)."""
+        self.culled = culled
+        key = (id(model), culled.tobytes())
+        if key != self._written:
+            model.geom_conaffinity[self.ids] = np.where(culled, self.off, self.on)
+            self._written = key
 
     @staticmethod
     def fall(span: float) -> float:

@@ -478,18 +478,19 @@ class ContactClassifier:
                 for g in range(model.ngeom)
             ]
         )
+        # each geom's kind (0 the tunnel, 1 its floor, 2 the vehicle, 3 a tyre) and which
+        # pairs of kinds crash: the vehicle against the tunnel, but a tyre on the floor
+        self._kind = np.where(self.is_lhd, 2 + self.is_tyre, self.is_floor.astype(int))
+        self._crash = np.zeros((4, 4), dtype=bool)
+        self._crash[2:, :2] = self._crash[:2, 2:] = True
+        self._crash[3, 1] = self._crash[1, 3] = False
 
     def crash_mask(self, data: mujoco.MjData) -> np.ndarray:
         """Boolean per active contact: True where it is a vehicle-tunnel crash."""
         if data.ncon == 0:
             return np.zeros(0, dtype=bool)
-        g = data.contact.geom[: data.ncon]
-        a_lhd, b_lhd = self.is_lhd[g[:, 0]], self.is_lhd[g[:, 1]]
-        mixed = a_lhd ^ b_lhd
-        lhd_geom = np.where(a_lhd, g[:, 0], g[:, 1])
-        other = np.where(a_lhd, g[:, 1], g[:, 0])
-        driving = self.is_tyre[lhd_geom] & self.is_floor[other]
-        return mixed & ~driving
+        kind = self._kind.take(data.contact.geom[: data.ncon])
+        return self._crash[kind[:, 0], kind[:, 1]]
 
     def crashed(self, data: mujoco.MjData) -> bool:
         """Whether any vehicle-tunnel contact other than a tyre on the floor exists now."""
