@@ -183,7 +183,8 @@ def rtf_table(
             rows.append((f"{name} ({one})" if one else name, scen))
     print(
         f"wall-follower, 1 s decisions, {decisions} decisions, best of {repeats} after a "
-        f"warm-up episode (the range of the {repeats} in brackets); crashes do not end the run; "
+        f"warm-up episode (the range of the {repeats} in brackets; the repeats interleaved over "
+        f"the cells); crashes do not end the run; "
         f"machine {machine or 'default'}; "
         f"{'the real-scan follower' if real_scan_follower else 'the paper follower'}; "
         f"{'CPU time of this process' if clock is time.process_time else 'wall time'}"
@@ -202,9 +203,11 @@ def rtf_table(
     extra = {"lhd": preset(machine)} if machine else {}
     if real_scan_follower:
         extra.update(REAL_SCAN_FOLLOWER)
-    for name, scen in rows:
-        line = f"{name:34s}"
-        for sim in [None, *variants]:
+    # every cell's environment first, then the repeats in turn over all of them: a host whose
+    # speed wanders slows every cell alike, so the ratios between cells hold
+    cells: dict[tuple[int, int], LhdTunnelEnv] = {}
+    for i, (_, scen) in enumerate(rows):
+        for j, sim in enumerate([None, *variants]):
             if sim is not None and isinstance(scen, str) and scen.startswith("procedural"):
                 break
             env = LhdTunnelEnv(
@@ -215,16 +218,35 @@ def rtf_table(
                 **extra,
             )
             follower_rtf(env, decisions)
-            runs = [follower_rtf(env, decisions, clock=clock) for _ in range(repeats)]
-            rtf, radar, touch = max(runs)
-            spread = f"{min(r for r, _, _ in runs):.0f}-{rtf:.0f}"
+            cells[i, j] = env
+    runs: dict[tuple[int, int], list] = {key: [] for key in cells}
+    for _ in range(repeats):
+        for key, env in cells.items():
+            runs[key].append(follower_rtf(env, decisions, clock=clock))
+    for i, (name, _) in enumerate(rows):
+        line = f"{name:34s}"
+        for j in range(len(variants) + 1):
+            if (i, j) not in cells:
+                break
+            env = cells[i, j]
+            rtf, radar, touch = max(runs[i, j])
+            spread = f"{min(r for r, _, _ in runs[i, j]):.0f}-{rtf:.0f}"
             models = env.tiles.compiled() if env.tiles is not None else [env.model]
             geoms = f"{np.mean([m.ngeom for m in models]):.0f}"
-            sep = " " if sim is None else " | "
-            line += f"{sep}{geoms:>9s} {rtf:{9 if sim is None else 7}.1f} {spread:>9s} "
+            sep = " " if j == 0 else " | "
+            line += f"{sep}{geoms:>9s} {rtf:{9 if j == 0 else 7}.1f} {spread:>9s} "
             line += f"{100 * radar:5.1f}% {100 * touch:5.0f}%"
-            env.close()
         print(line, flush=True)
+    if box:
+        best = max(r for r, _, _ in runs[0, 0])
+        ratios = [
+            f"{name} {max(r for r, _, _ in runs[i, 1]) / best:.2f}"
+            for i, (name, _) in enumerate(rows)
+            if (i, 1) in cells
+        ]
+        print(f"tiled (t0) against the box, best against best: {', '.join(ratios)}")
+    for env in cells.values():
+        env.close()
 
 
 def main() -> None:
