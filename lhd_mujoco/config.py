@@ -258,10 +258,14 @@ def load_toml(path: str | Path) -> dict[str, Any]:
 
 
 def merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    """``over`` merged into a copy of ``base``, tables recursively (the one merge of configs)."""
+    """``over`` merged into a copy of ``base``, tables recursively (the one merge of configs).
+    A table merged into a name (a preset: ``dqn = "stable"``, ``env.lhd = "lhd_3t"``) goes on
+    top of it, ``{"preset": name, ...}``, so ``dqn=stable dqn.gamma=0.99`` keeps the preset."""
     out = dict(base)
     for key, value in over.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
+        if isinstance(value, dict) and isinstance(out.get(key), str) and "preset" not in value:
+            out[key] = {"preset": out[key], **value}
+        elif isinstance(value, dict) and isinstance(out.get(key), dict):
             out[key] = merge(out[key], value)
         else:
             out[key] = value
@@ -507,6 +511,12 @@ class DQNCfg:
     demo_pretrain: int = 0
     """Learning steps on the demonstrations alone before the first training episode (DQfD's
     pre-training phase)."""
+    self_imitation: int = 0
+    """Self-imitation (after Oh et al. 2018): the learner's own training episodes that reach
+    the goal go into the demonstration memory (a ring of this many transitions, the scripted
+    demonstrations of ``demo_episodes``, if any, first), drawn and taught with DQfD's margin
+    as ``demo_fraction`` says: once the agent has driven the route, the actions that drove it
+    keep being taught while exploration and the values around them move. 0: none."""
     grad_clip: float = 10.0
     """Largest gradient norm (0 = no clipping)."""
     scale_inputs: bool = True

@@ -157,3 +157,39 @@ def test_demonstrations_survive_a_checkpoint() -> None:
     np.testing.assert_array_equal(a.demos.s, b.demos.s)
     np.testing.assert_array_equal(a.demos.a, b.demos.a)
     assert a.learn().loss == b.learn().loss
+
+
+def test_self_imitation_keeps_the_learners_episodes_at_the_goal_and_teaches_them() -> None:
+    """``self_imitation``: nothing is kept without it; with it an episode handed to
+    ``imitate`` goes into the demonstration memory, a ring of that many transitions (the
+    oldest overwritten, the scripted ones first); until then the batches are all the
+    learner's own, which (the other action, rewarded 0 as well) teach no action. The kept
+    episodes, whose actions follow one rule, teach it on states never seen while the
+    learner's own transitions fill its replay memory many times over."""
+    rng = np.random.default_rng(0)
+    off = DQNAgent(2, 2, DQNCfg(), seed=0, scale=None)
+    off.imitate(tuple(zip(*demonstrations(rng, 5), strict=True)))
+    assert off.demos is None
+    agent = DQNAgent(2, 2, dqfd(self_imitation=120, demo_pretrain=0), seed=0, scale=None)
+    assert agent.demos is None
+    for _ in range(400):  # the learner's own: the wrong action, before any goal
+        s = rng.uniform(-1.0, 1.0, size=2).astype(np.float32)
+        agent.decisions += 1
+        agent.observe(s, int(s[0] <= 0), 0.0, s, True)
+    assert agent.demos is None and agrees(agent, np.random.default_rng(1)) < 0.8
+    episodes = [demonstrations(rng, 50) for _ in range(3)]
+    for ep in episodes:
+        agent.imitate(tuple(zip(*ep, strict=True)))
+    assert agent.demos is not None and agent.demos.size == 120 and agent.demos.capacity == 120
+    kept = np.concatenate([[t[0] for t in ep] for ep in episodes])[-120:]
+    np.testing.assert_array_equal(np.sort(agent.demos.s[:, 0]), np.sort(kept[:, 0]))
+    for _ in range(400):
+        s = rng.uniform(-1.0, 1.0, size=2).astype(np.float32)
+        agent.decisions += 1
+        agent.observe(s, int(s[0] <= 0), 0.0, s, True)
+    assert agent.demos.size == 120 and agrees(agent, np.random.default_rng(2)) > 0.9
+    scripted = DQNAgent(2, 2, dqfd(self_imitation=60, demo_pretrain=0), seed=0, scale=None)
+    scripted.store_demonstrations(demonstrations(rng, 20))
+    assert scripted.demos is not None and scripted.demos.capacity == 60
+    scripted.imitate(tuple(zip(*demonstrations(rng, 10), strict=True)))
+    assert scripted.demos.size == 30

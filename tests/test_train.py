@@ -339,8 +339,28 @@ def test_dqfd_keeps_the_scripted_episodes_that_reach_the_goal(tmp_path) -> None:
     last = torch.load(sorted(a.checkpoints.glob("*.pt"))[-1])
     assert last["agent"]["demos"]["size"] > 1
     for extra, message in (
-        (["dqn.demo_fraction=0.25"], "needs demo_episodes"),
+        (["dqn.demo_fraction=0.25"], "needs demo_episodes > 0 or dqn.self_imitation"),
+        (["dqn.self_imitation=100"], "self_imitation needs dqn.demo_fraction"),
+        (["dqn.self_imitation=-1", "dqn.demo_fraction=0.25"], "must be >= 0"),
         (["demo_episodes=2", "dqn.demo_fraction=0.25", "dqn.priority=0.6"], "do not go together"),
     ):
         with pytest.raises(ValueError, match=message):
             train(load_experiment("tcb_dqn_procedural", [*route, *extra]), tmp_path / "x")
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_self_imitation_keeps_the_training_episodes_that_reach_the_goal(tmp_path, workers):
+    """``dqn.self_imitation`` on the intersection (the paper's TCB-DQN, 16 episodes): the
+    demonstration memory in the last checkpoint holds the transitions of the training
+    episodes that reached the goal and no others (one process, and rounds of two workers);
+    the same seed gives the same curve."""
+    over = ["episodes=16", "checkpoint_every=8", f"workers={workers}", "record=none"]
+    over += ["dqn.self_imitation=1000", "dqn.demo_fraction=0.25"]
+    cfg = load_experiment("tcb_dqn_intersection", over)
+    a = train(cfg, tmp_path / "a", progress=False)
+    rows = a.rows()
+    goals = [r for r in rows if int(r["success"])]
+    assert 0 < len(goals) < len(rows)
+    last = torch.load(sorted(a.checkpoints.glob("*.pt"))[-1])
+    assert last["agent"]["demos"]["size"] == sum(int(r["agent_steps"]) for r in goals)
+    assert rows_without_time(train(cfg, tmp_path / "b", progress=False)) == rows_without_time(a)

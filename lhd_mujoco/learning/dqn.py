@@ -171,11 +171,21 @@ class DQNAgent:
             return
         if not transitions:
             raise ValueError("DQfD (dqn.demo_fraction > 0) needs at least one demonstration")
-        self.demos = ReplayMemory(len(transitions), self.n_inputs)
+        self.demos = ReplayMemory(self.cfg.self_imitation or len(transitions), self.n_inputs)
         for t in transitions:
             self.demos.add(*t)
         for _ in range(self.cfg.demo_pretrain):
             self.learn(demos_only=True)
+
+    def imitate(self, transitions) -> None:
+        """(s, a, r, s', done, k) columns of one of the learner's own episodes that reached
+        the goal: into the demonstration memory (``DQNCfg.self_imitation``; no-op without)."""
+        if self.cfg.self_imitation <= 0:
+            return
+        if self.demos is None:
+            self.demos = ReplayMemory(self.cfg.self_imitation, self.n_inputs)
+        for t in zip(*transitions, strict=True):
+            self.demos.add(*t)
 
     def observe(self, s, a: int, r: float, s2, done: bool, k: int = 1) -> LearnStats | None:
         """Store a transition and learn if it is time to."""

@@ -85,9 +85,13 @@ def run_episode(
     lhd = for_episode(env, seed)
     names = action_names(env)
     losses, qs = [], []
+    own: list[tuple] = []  # the episode's transitions, for self-imitation
 
     def on_transition(obs, action, reward, obs2, terminated, info) -> None:
-        stats = agent.observe(obs, action, reward, obs2, terminated, int(info.get("tcb_steps", 1)))
+        k = int(info.get("tcb_steps", 1))
+        stats = agent.observe(obs, action, reward, obs2, terminated, k)
+        if agent.cfg.self_imitation:
+            own.append((obs, action, reward, obs2, terminated, k))
         if stats is not None:
             losses.append(stats.loss)
             qs.append(stats.q_mean)
@@ -107,6 +111,8 @@ def run_episode(
         on_transition=on_transition if learn else None,
         on_step=on_step,
     )
+    if learn and ep.success and own:
+        agent.imitate(tuple(zip(*own, strict=True)))
     row = episode_row(ep, episode, agent.epsilon, losses, qs)
     log = EpisodeLog.from_episode(
         ep, to_dict(lhd.cfg), episode, success=ep.success, crashed=ep.crashed
@@ -199,6 +205,8 @@ def _parallel_episodes(pool: WorkerPool, agent: DQNAgent, cfg: ExperimentCfg, ep
         for i, (e, res) in enumerate(zip(pending, results, strict=True)):
             losses, qs = agent.ingest(res["transitions"])
             row = res["row"]
+            if row["success"]:
+                agent.imitate(res["transitions"])
             row["epsilon"] = agent.epsilon
             row["loss"] = float(np.mean(losses)) if losses else math.nan
             row["q_mean"] = float(np.mean(qs)) if qs else math.nan
@@ -233,8 +241,18 @@ def train(
             f"{cfg.name}: demo_episodes needs a route action set ({', '.join(ROUTE_SETS)}), "
             f"not {cfg.env.action_set!r}"
         )
-    if cfg.dqn.demo_fraction > 0 and not cfg.demo_episodes:
-        raise ValueError(f"{cfg.name}: dqn.demo_fraction (DQfD) needs demo_episodes > 0")
+    if cfg.dqn.demo_fraction > 0 and not (cfg.demo_episodes or cfg.dqn.self_imitation):
+        raise ValueError(
+            f"{cfg.name}: dqn.demo_fraction (DQfD) needs demo_episodes > 0 or "
+            "dqn.self_imitation > 0"
+        )
+    if cfg.dqn.self_imitation and cfg.dqn.demo_fraction <= 0:
+        raise ValueError(
+            f"{cfg.name}: dqn.self_imitation needs dqn.demo_fraction > 0 (the share of every "
+            "batch drawn from the episodes it keeps)"
+        )
+    if cfg.dqn.self_imitation < 0:
+        raise ValueError(f"{cfg.name}: dqn.self_imitation must be >= 0 (transitions)")
     if cfg.dqn.demo_fraction > 0 and cfg.dqn.priority > 0:
         raise ValueError(f"{cfg.name}: dqn.demo_fraction and dqn.priority do not go together")
     if not 0 <= cfg.dqn.demo_fraction < 1:
