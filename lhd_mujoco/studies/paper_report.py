@@ -387,7 +387,12 @@ def _turning(
         "\nThe stable learner preset (`dqn=stable`, `configs/learners/stable.toml`: Double DQN, "
         "Huber loss, 64 neurons, memory 20,000, batch 64, learning rate 0.001, target network "
         "every 200 learning steps) runs beside the paper's Table 3 settings on the same "
-        "budgets; the paper's rows keep Table 3.\n"
+        "budgets; the paper's rows keep Table 3. `dqn=stable` replaces the experiment's whole "
+        "learner table, its exploration schedule too: the stable rows explore over the "
+        "default 1,500 agent decisions where the paper rows explore over the experiment's "
+        "(400 for TCB-DQN, 6,000 for DQN on the intersection; 3,000 for TCB-DQN on the "
+        "network), so they differ in exploration as well as in the learner "
+        "(`dqn.preset=stable` keeps the experiment's schedule).\n"
     )
     md_dqn, md_tcb = ci95(wall["dqn"])[0], ci95(wall["tcb"])[0]
     all_dqn = ci95(total_wall["dqn"])[0]
