@@ -4,11 +4,14 @@ TOML written atomically and resolvable; bad input is one line and exit 2."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from lhd_mujoco.cli.main import main
+from lhd_mujoco.cli.scenario import Placer
 from lhd_mujoco.envs.scenario import resolve_scenario, scenario_config
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 from lhd_mujoco.machine.envelope import import_params
@@ -73,8 +76,6 @@ def test_new_refuses_a_folder_without_a_tunnel(tmp_path, capsys) -> None:
 def test_placements_see_the_tunnel_where_they_are(network) -> None:
     """Placing the machine along a route through the tiled model (only the hulls near the
     machine are loaded) gives the same clearance as the full model, far from the start too."""
-    from lhd_mujoco.cli.scenario import Placer
-
     folder, g = network
     cfg = scenario_config("network")
     scenario = resolve_scenario(cfg)
@@ -108,6 +109,44 @@ def test_new_checks_the_named_machine_class(network, tmp_path, capsys) -> None:
     assert "unknown machine (known: ['lhd_10t'" in capsys.readouterr().err
 
 
+def _around(placer, scenario, lateral: float, turn: float) -> list[bool]:
+    """Whether the machine touches at the 8 placements ``lateral`` [m] to either side and
+    ``turn`` [deg] either way around ``scenario``'s start (on the floor there)."""
+    x, y, z = scenario.start
+    yaw = scenario.start_yaw
+    out = []
+    for dl in (-lateral, 0.0, lateral):
+        for dyaw in (-turn, 0.0, turn):
+            if dl or dyaw:
+                p = np.array([x - dl * math.sin(yaw), y + dl * math.cos(yaw)])
+                zp = scenario.floor(p) if scenario.floor else z
+                out.append(placer.clearance(p, yaw + math.radians(dyaw), zp).touching)
+    return out
+
+
+def test_the_start_has_a_margin_around_it(network) -> None:
+    """The 14-t class from the network's west end: where it first stands clear, it touches
+    0.25 m aside or turned 5 degrees; the start made with that margin (the default) lies
+    further along, where every placement around it is clear."""
+    from lhd_mujoco.cli.scenario import START_MARGIN, make_scenario
+
+    folder, g = network
+    nodes = [g.nearest_node([2.5, 0.0], kind="end"), g.nearest_node([40.0, 0.0], kind="junction")]
+    lhd = PRESETS["lhd_14t"]
+    bare, placer = make_scenario("synthetic:network", folder.name, g, nodes, lhd, margin=(0, 0))
+    kept, _ = make_scenario("synthetic:network", folder.name, g, nodes, lhd, placer=placer)
+    assert START_MARGIN == (0.25, 5.0)
+    assert not placer.clearance(*_start(bare.scenario)).touching
+    assert any(_around(placer, bare.scenario, *START_MARGIN))
+    assert kept.start_s > bare.start_s
+    assert not placer.clearance(*_start(kept.scenario)).touching
+    assert not any(_around(placer, kept.scenario, *START_MARGIN))
+
+
+def _start(scenario) -> tuple:
+    return scenario.start[:2], scenario.start_yaw, scenario.start[2]
+
+
 def test_routes_writes_every_route_between_drift_ends(tmp_path, capsys) -> None:
     """The intersection's four drift ends: 12 ordered routes, each through its one junction,
     each starting where the 3-t class stands clear; the files appear together."""
@@ -120,7 +159,7 @@ def test_routes_writes_every_route_between_drift_ends(tmp_path, capsys) -> None:
     assert len(files) == 12
     folder = Path(ensure_synthetic_tunnel("intersection", import_params()).out_dir)
     g = RouteGraph.load(folder / "route.json")
-    pairs = set()
+    pairs, placer = set(), None
     for f in files:
         cfg = scenario_config(str(f))
         assert cfg.tunnel == "synthetic:intersection"
@@ -131,6 +170,8 @@ def test_routes_writes_every_route_between_drift_ends(tmp_path, capsys) -> None:
         pairs.add((a, b))
         env = LhdTunnelEnv(scenario=cfg, resolved=scenario, lhd=PRESETS["lhd_3t"], action_set="tcb")
         assert not env.reset(seed=0)[1]["crashed"]
+        placer = placer or Placer(scenario, PRESETS["lhd_3t"])
+        assert not any(_around(placer, scenario, 0.25, 5.0)), f  # the default margin
     assert len(pairs) == 12
     assert not list(tmp_path.glob(".routes.*"))  # the temporary folder is gone
 
@@ -140,6 +181,7 @@ def test_routes_writes_every_route_between_drift_ends(tmp_path, capsys) -> None:
     [
         (["--min-junctions", "2", "--max-junctions", "1"], "need 0 <= min <= max"),
         (["--min-junctions", "5", "--max-junctions", "6"], "no route between drift ends"),
+        (["--margin", "-0.1"], "--margin -0.1 / --yaw-margin 5: need >= 0"),
     ],
 )
 def test_routes_bad_input_is_one_line_exit_2(tmp_path, capsys, args, problem) -> None:

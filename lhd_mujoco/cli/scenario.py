@@ -4,8 +4,10 @@ graph.
 ``new`` routes from node N to node M (through the ``--via`` nodes, in order; node ids are drawn
 in ``lhd tunnel render``), checks that the route exists and that the machine at its start does
 not touch the tunnel (the machine placed there, ``mj_forward``, the environment's start
-clearance), moving the start along the route to the first clear placement when the requested
-one touches (and saying so), and writes the scenario TOML atomically. ``routes`` writes one
+clearance), nor when it stands ``--margin`` m to either side or turned ``--yaw-margin``
+degrees either way (``START_MARGIN``), moving the start along the route to the first such
+placement when the requested one is not (and saying so), and writes the scenario TOML
+atomically. ``routes`` writes one
 such scenario for every route from a drift end to another through 1..N junctions (a route set
 for training on many routes; the folder's files appear together or not at all). ``check``
 resolves a
@@ -28,6 +30,14 @@ import numpy as np
 
 from lhd_mujoco import paths
 from lhd_mujoco.config import LhdCfg, PointRef, ScenarioCfg, from_dict, load_toml
+
+#: How far around a scenario's start the machine must stand clear too: sideways [m] and turned
+#: either way [deg] (``--margin``, ``--yaw-margin``; 0 and 0: only where it is placed). Placed
+#: where it first stands clear, a start at a drift end is one the machine cannot leave: on the
+#: mine map 22 of the 32 route starts touch the floor rising into the end face when turned 5
+#: degrees or standing 0.25 m aside, and the drive from node 14 meets it 1.3 m on. 0.25 m is
+#: the route experiment's start noise (docs/beyond_the_paper.md, "Where the teacher fails").
+START_MARGIN = (0.25, 5.0)
 
 
 def _fail(command: str, message: str) -> int:
@@ -82,15 +92,48 @@ class Placer:
         )
         return env.place(qpos)  # as reset places it: in its tile, at rest, mj_forward
 
+    def around(
+        self, front_axle_xy, yaw: float, z: float, margin: tuple[float, float] = START_MARGIN
+    ):
+        """The clearance of the machine placed as :meth:`clearance` places it and at the 8
+        placements ``margin`` = (sideways [m], turned [deg]) around it (on the floor where
+        each stands): the first that touches (saying where it stood), else the centre's."""
+        centre = self.clearance(front_axle_xy, yaw, z)
+        if centre.touching:
+            return centre
+        xy = np.asarray(front_axle_xy, dtype=float)[:2]
+        side = np.array([-math.sin(yaw), math.cos(yaw)])
+        for dl, dyaw in itertools.product((0.0, *_pm(margin[0])), (0.0, *_pm(margin[1]))):
+            if not (dl or dyaw):
+                continue
+            p = xy + dl * side
+            clear = self.clearance(p, yaw + math.radians(dyaw), self._floor_z(p, z))
+            if clear.touching:
+                where = f"{abs(dl):g} m to its {'left' if dl > 0 else 'right'}" if dl else ""
+                turn = f"turned {dyaw:+g} deg" if dyaw else ""
+                at = " and ".join(w for w in (where, turn) if w)
+                return dataclasses.replace(clear, geoms=f"{clear.geoms} ({at})")
+        return centre
+
+    def _floor_z(self, xy, default: float) -> float:
+        sc = self.scenario
+        return float(sc.floor(xy)) if sc.floor else default
+
     def along_route(self, s: float):
         """The clearance of the machine at ``s`` [m] along the scenario's route, facing along it."""
         from lhd_mujoco.envs.scenario import _heading
 
         route = self.scenario.route
         xy = route.position(s)
-        yaw = _heading(route, s)
-        z = self.scenario.floor(xy) if self.scenario.floor else self.scenario.start[2]
-        return self.clearance(xy, yaw, z)
+        return self.clearance(xy, _heading(route, s), self._floor_z(xy, self.scenario.start[2]))
+
+
+def _pm(v: float) -> tuple[float, ...]:
+    return (-v, v) if v else ()
+
+
+def margin_text(margin: tuple[float, float]) -> str:
+    return f"{margin[0]:g} m to either side or {margin[1]:g} deg turned"
 
 
 def _tunnel_spec(meshdir: str) -> tuple[str, Path]:
@@ -188,12 +231,14 @@ def make_scenario(
     max_steps: int = 0,
     description: str = "",
     placer: Placer | None = None,
+    margin: tuple[float, float] = START_MARGIN,
 ) -> tuple[Made, Placer]:
     """The scenario from ``nodes[0]`` through ``nodes[1:-1]`` to ``nodes[-1]`` of ``graph``
     (the tunnel ``spec``, folder ``name``): the goal ``goal_back`` m before the last node, the
-    start at ``start_s`` m from the first or, where the machine touches the tunnel there, at
-    the first clear placement after it (``step`` apart) on the first leg. ``placer`` (one per
-    tunnel) is reused when given. ValueError when no placement on the first leg is clear."""
+    start at ``start_s`` m from the first or, where the machine touches the tunnel there or
+    within ``margin`` of it (:meth:`Placer.around`), at the first placement after it (``step``
+    apart) on the first leg where it does not. ``placer`` (one per tunnel) is reused when
+    given. ValueError when no placement on the first leg is clear."""
     from lhd_mujoco.envs.scenario import resolve_scenario
 
     route = graph.route_through(nodes)
@@ -220,15 +265,16 @@ def make_scenario(
     s = start_s
     scenario = resolve_scenario(cfg_at(s))
     placer = placer or Placer(scenario, lhd)
-    clear = first = placer.clearance(scenario.start[:2], scenario.start_yaw, scenario.start[2])
+    clear = first = placer.around(scenario.start, scenario.start_yaw, scenario.start[2], margin)
     while clear.touching and s + step <= first_leg.length:
         s += step
         scenario = resolve_scenario(cfg_at(s))
-        clear = placer.clearance(scenario.start[:2], scenario.start_yaw, scenario.start[2])
+        clear = placer.around(scenario.start, scenario.start_yaw, scenario.start[2], margin)
     if clear.touching:
         raise ValueError(
             f"{spec}: node {nodes[0]}: the machine touches the tunnel everywhere on the first "
-            f"{first_leg.length:.1f} m of the route ({first.describe()} at s = {start_s:g} m)"
+            f"{first_leg.length:.1f} m of the route, or within {margin_text(margin)} "
+            f"({first.describe()} at s = {start_s:g} m)"
         )
     made = Made(
         cfg_at(s), scenario, list(route.nodes), route.length, s, first if s != start_s else None
@@ -242,6 +288,7 @@ def _new(args: argparse.Namespace) -> int:
 
     nodes = [args.from_node, *args.via, args.to_node]
     try:
+        margin = _margin(args)
         lhd = machine_config(args.machine)
         spec, folder = _tunnel_spec(args.meshdir)
         graph = RouteGraph.load(folder / "route.json")
@@ -257,6 +304,7 @@ def _new(args: argparse.Namespace) -> int:
             args.goal_back,
             args.max_steps,
             args.description,
+            margin=margin,
         )
     except ValueError as e:
         return _fail("new", str(e))
@@ -264,13 +312,15 @@ def _new(args: argparse.Namespace) -> int:
         print(
             f"lhd scenario new: the machine at s = {args.start_s:g} m from node {nodes[0]} "
             f"touches the tunnel ({made.moved_from.describe()}); the start moved along the "
-            f"route to s = {made.start_s:g} m, the first clear placement"
+            f"route to s = {made.start_s:g} m, the first placement clear, and "
+            f"{margin_text(margin)}"
         )
     comment = (
         f"Made by `lhd scenario new {args.meshdir} --from {nodes[0]} --to {nodes[-1]}"
         + "".join(f" --via {n}" for n in args.via)
         + f"`: route {made.route_length:.1f} m through nodes {made.route_nodes}; the machine "
-        f"({args.machine}) starts clear {made.start_s:g} m from node {nodes[0]}."
+        f"({args.machine}) starts clear {made.start_s:g} m from node {nodes[0]}, and "
+        f"{margin_text(margin)}."
     )
     out = atomic_write_text(args.output, scenario_toml(made.cfg, comment))
     sc = made.scenario
@@ -322,6 +372,7 @@ def _routes(args: argparse.Namespace) -> int:
             f"{args.max_junctions}: need 0 <= min <= max",
         )
     try:
+        margin = _margin(args)
         lhd = machine_config(args.machine)
         spec, folder = _tunnel_spec(args.meshdir)
         graph = RouteGraph.load(folder / "route.json")
@@ -349,6 +400,7 @@ def _routes(args: argparse.Namespace) -> int:
                     args.start_s,
                     args.step,
                     placer=placer,
+                    margin=margin,
                 )
             except ValueError as e:
                 skipped.append(f"{a} -> {b}: {e}")
@@ -363,7 +415,7 @@ def _routes(args: argparse.Namespace) -> int:
                 f"Made by `lhd scenario routes {args.meshdir} --machine {args.machine}`: route "
                 f"{made.route_length:.1f} m through nodes {made.route_nodes} "
                 f"({len(junctions)} junction(s)); the machine starts clear {made.start_s:g} m "
-                f"from node {a}."
+                f"from node {a}, and {margin_text(margin)}."
             )
             (tmp / name).write_text(scenario_toml(made.cfg, comment))
             written.append((name, made))
@@ -439,6 +491,27 @@ def _check(args: argparse.Namespace) -> int:
     return 1 if start.touching else 0
 
 
+def _margin_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--margin",
+        type=float,
+        default=START_MARGIN[0],
+        help="the machine clear this far to either side of the start too [m]",
+    )
+    parser.add_argument(
+        "--yaw-margin",
+        type=float,
+        default=START_MARGIN[1],
+        help="and turned this far either way at the start [deg]",
+    )
+
+
+def _margin(args: argparse.Namespace) -> tuple[float, float]:
+    if args.margin < 0 or args.yaw_margin < 0:
+        raise ValueError(f"--margin {args.margin:g} / --yaw-margin {args.yaw_margin:g}: need >= 0")
+    return (args.margin, args.yaw_margin)
+
+
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     sc = subparsers.add_parser("scenario", help="make and check scenarios on a route graph")
     sub = sc.add_subparsers(dest="scenario_command", required=True, metavar="COMMAND")
@@ -461,6 +534,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     )
     new.add_argument("--start-s", type=float, default=0.0, help="start this far from N [m]")
     new.add_argument("--step", type=float, default=0.5, help="start search step [m]")
+    _margin_arguments(new)
     new.add_argument("--goal-back", type=float, default=4.0, help="goal this far before M [m]")
     new.add_argument("--max-steps", type=int, default=0, help="step limit (default from length)")
     new.add_argument("--description", default="")
@@ -478,6 +552,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     rts.add_argument("--max-junctions", type=int, default=2)
     rts.add_argument("--start-s", type=float, default=4.0, help="first start tried [m]")
     rts.add_argument("--step", type=float, default=0.5, help="start search step [m]")
+    _margin_arguments(rts)
     rts.add_argument(
         "--drivable",
         action="store_true",
