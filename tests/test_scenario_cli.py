@@ -124,7 +124,7 @@ def _around(placer, scenario, lateral: float, turn: float) -> list[bool]:
     return out
 
 
-def test_the_start_has_a_margin_around_it(network) -> None:
+def test_the_start_has_a_margin_around_it(network, tmp_path) -> None:
     """The 14-t class from the network's west end: where it first stands clear, it touches
     0.25 m aside or turned 5 degrees; the start made with that margin (the default) lies
     further along, where every placement around it is clear."""
@@ -141,6 +141,13 @@ def test_the_start_has_a_margin_around_it(network) -> None:
     assert kept.start_s > bare.start_s
     assert not placer.clearance(*_start(kept.scenario)).touching
     assert not any(_around(placer, kept.scenario, *START_MARGIN))
+    # the command line: without a margin, the same start, and the flags in the file's comment
+    out = tmp_path / "bare.toml"
+    args = ["--from", str(nodes[0]), "--to", str(nodes[1]), "--machine", "lhd_14t"]
+    margin = ["--margin", "0", "--yaw-margin", "0"]
+    assert main(["scenario", "new", str(folder), *args, *margin, "-o", str(out)]) == 0
+    assert scenario_config(str(out)).start.s == bare.start_s
+    assert "--margin 0 --yaw-margin 0`" in out.read_text().splitlines()[0]
 
 
 def _start(scenario) -> tuple:

@@ -318,6 +318,7 @@ def _new(args: argparse.Namespace) -> int:
     comment = (
         f"Made by `lhd scenario new {args.meshdir} --from {nodes[0]} --to {nodes[-1]}"
         + "".join(f" --via {n}" for n in args.via)
+        + _margin_flags(margin)
         + f"`: route {made.route_length:.1f} m through nodes {made.route_nodes}; the machine "
         f"({args.machine}) starts clear {made.start_s:g} m from node {nodes[0]}, and "
         f"{margin_text(margin)}."
@@ -412,7 +413,8 @@ def _routes(args: argparse.Namespace) -> int:
                     continue
             name = f"{folder.name}_{a}_{b}.toml"
             comment = (
-                f"Made by `lhd scenario routes {args.meshdir} --machine {args.machine}`: route "
+                f"Made by `lhd scenario routes {args.meshdir} --machine {args.machine}"
+                f"{_margin_flags(margin)}`: route "
                 f"{made.route_length:.1f} m through nodes {made.route_nodes} "
                 f"({len(junctions)} junction(s)); the machine starts clear {made.start_s:g} m "
                 f"from node {a}, and {margin_text(margin)}."
@@ -510,6 +512,13 @@ def _margin(args: argparse.Namespace) -> tuple[float, float]:
     if args.margin < 0 or args.yaw_margin < 0:
         raise ValueError(f"--margin {args.margin:g} / --yaw-margin {args.yaw_margin:g}: need >= 0")
     return (args.margin, args.yaw_margin)
+
+
+def _margin_flags(margin: tuple[float, float]) -> str:
+    """The command-line flags that give ``margin`` ('' for the default)."""
+    if margin == START_MARGIN:
+        return ""
+    return f" --margin {margin[0]:g} --yaw-margin {margin[1]:g}"
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
