@@ -422,6 +422,13 @@ class WallFollowerCfg:
     after the junction against 8 m before) for which the look-ahead ray hands over. Measured on
     the network (docs/beyond_the_paper.md): the paper's hand-over leaves its 90-degree first
     junction passable and learnable, not its 120-degree second one."""
+    route_within: float = math.inf
+    """``route`` hand-over: while the route's next junction (``LhdTunnelEnv.next_junction``:
+    the first the front axle is not yet 5 m past) lies farther ahead than this [m] along the
+    route, or none is left, the follower keeps control even where the straight-drift pattern
+    breaks (a niche, a wide spot, a bend of a real drift): a machine that knows its route is
+    given control only where the route decides something. inf: the pattern decides
+    everywhere."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -136,6 +136,41 @@ def test_route_handover_is_the_papers_at_the_first_junction_and_early_at_the_sec
     assert route.lhd.reading.opening_on("radar_left")
 
 
+def test_route_within_gives_control_only_near_the_routes_next_junction() -> None:
+    """``follower.route_within``: where the straight-drift pattern breaks farther than that
+    ahead of the route's next junction, the machine nearly straight, the follower keeps
+    control; nearer, or with the machine still turned (finishing a turn), or with the setting
+    off, the pattern decides as the route hand-over always did."""
+    base = load_experiment(EXP_ROUTE).env
+    env = LhdTunnelEnv(config=base, follower_action=True)
+    env.reset(seed=0)
+    s_j, _ = env.next_junction()
+    ahead = s_j - env.scenario.route.project(env.front_axle())
+    assert ahead > 10.0  # the network's start lies well before intersection 1
+    broken = dataclasses.replace(env.reading, front_detected=True)  # a wall ahead
+    assert not broken.straight_pattern
+
+    def in_control(route_within: float, articulation_deg: float = 0.0) -> bool:
+        cfg = dataclasses.replace(
+            base, follower=dataclasses.replace(base.follower, route_within=route_within)
+        )
+        lhd = LhdTunnelEnv(config=cfg, follower_action=True)
+        lhd.reset(seed=0)
+        lhd.data.qpos[lhd.handles.articulation_qpos] = math.radians(articulation_deg)
+        lhd.reading = broken
+        return lhd.follower_in_control()
+
+    assert in_control(ahead - 1.0)  # far: the follower drives on
+    assert in_control(ahead - 1.0, articulation_deg=9.0)
+    assert not in_control(ahead - 1.0, articulation_deg=12.0)  # still turned: the agent
+    assert not in_control(ahead + 1.0)  # near: the agent
+    assert not in_control(math.inf)  # the setting off: the pattern decides
+    with pytest.raises(ValueError, match=r"follower\.route_within"):
+        make_config(
+            follower={"handover": "route", "route_within": 0.0}, radar={"lookahead_range": 6.0}
+        )
+
+
 def test_route_configs_differ_from_the_paper_row_only_in_the_handover_and_learner() -> None:
     """``tcb_dqn_network_route``: the paper row's environment and learner but the hand-over
     (and its rays); ``..._stable``: that with the stable preset and the squared loss."""

@@ -33,11 +33,13 @@ _MAX_WALL_SCATTER = 0.15
 
 def check_config(cfg: WallFollowerCfg, where: str = "follower") -> None:
     """Raise a ValueError naming ``where`` (the config's path) for an unknown hand-over or
-    steering law."""
+    steering law, or a ``route_within`` that is not a positive distance."""
     for key, known in (("handover", HANDOVERS), ("steering", STEERINGS)):
         value = getattr(cfg, key)
         if value not in known:
             raise ValueError(f"{where}.{key}: {value!r} is not one of {', '.join(known)}")
+    if not cfg.route_within > 0.0:
+        raise ValueError(f"{where}.route_within: {cfg.route_within!r} m is not a positive distance")
 
 
 class WallFollower:

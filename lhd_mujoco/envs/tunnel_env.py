@@ -58,6 +58,10 @@ AGENT, FOLLOWER = "agent", "follower"
 #: A junction is behind the machine once its front axle is this far beyond it along the route
 #: [m] (the ``route`` hand-over then looks to the next one).
 TURN_PASSED = 5.0
+#: ``follower.route_within``: the largest articulation [rad] at which the follower takes control
+#: back where the straight-drift pattern is broken (a machine still turned is finishing a turn:
+#: the agent that began it keeps it; measured on the mine map's unseen routes, docs/any_route.md).
+HANDBACK_ARTICULATION = math.radians(10.0)
 
 
 def make_config(config: EnvCfg | dict[str, Any] | None = None, **overrides: Any) -> EnvCfg:
@@ -247,7 +251,18 @@ class LhdTunnelEnv(gym.Env):
 
     def follower_in_control(self) -> bool:
         """Whether the wall-follower keeps control now (the TCB hand-over, ``env.follower``)."""
-        turn = self.next_turn() if self.cfg.follower.handover == "route" else None
+        follower = self.cfg.follower
+        if follower.handover != "route":
+            return self.follower.in_control(self.reading)
+        junction = self.next_junction()
+        if junction is None:
+            turn = None
+            far = math.isfinite(follower.route_within)
+        else:
+            s_j, turn = junction
+            far = s_j - self.scenario.route.project(self.front_axle()) > follower.route_within
+        if far and abs(self.handles.articulation(self.data)) <= HANDBACK_ARTICULATION:
+            return True
         return self.follower.in_control(self.reading, turn)
 
     def _observation(self) -> np.ndarray:
