@@ -124,7 +124,7 @@ def _around(placer, scenario, lateral: float, turn: float) -> list[bool]:
     return out
 
 
-def test_the_start_has_a_margin_around_it(network, tmp_path) -> None:
+def test_the_start_has_a_margin_around_it(network, tmp_path, capsys) -> None:
     """The 14-t class from the network's west end: where it first stands clear, it touches
     0.25 m aside or turned 5 degrees; the start made with that margin (the default) lies
     further along, where every placement around it is clear."""
@@ -148,6 +148,16 @@ def test_the_start_has_a_margin_around_it(network, tmp_path) -> None:
     assert main(["scenario", "new", str(folder), *args, *margin, "-o", str(out)]) == 0
     assert scenario_config(str(out)).start.s == bare.start_s
     assert "--margin 0 --yaw-margin 0`" in out.read_text().splitlines()[0]
+    # `check` judges a start with the same margin: that start is clear alone, not around it
+    check = ["scenario", "check", str(out), "--machine", "lhd_14t", "--step", "4"]
+    capsys.readouterr()
+    assert main([*check, *margin]) == 0
+    assert "is clear, 0 m to either side or 0 deg turned" in capsys.readouterr().out
+    assert main(check) == 1
+    printed = capsys.readouterr().out
+    assert "is NOT clear (" in printed and "0.25 m to either side or 5 deg turned" in printed
+    assert main([*check, "--margin", "-1"]) == 2
+    assert "need >= 0" in capsys.readouterr().err
 
 
 def _start(scenario) -> tuple:

@@ -10,8 +10,9 @@ placement when the requested one is not (and saying so), and writes the scenario
 atomically. ``routes`` writes one
 such scenario for every route from a drift end to another through 1..N junctions (a route set
 for training on many routes; the folder's files appear together or not at all). ``check``
-resolves a
-scenario file and lists where along its route the machine stands clear.
+resolves a scenario file, says whether its start is clear with the margin around it, and lists
+where along its route the machine stands clear with that margin (``--margin 0 --yaw-margin 0``:
+the placements alone).
 
 Exit codes: 0 done (``check``: the start is clear), 1 (``check``) the start touches, 2 bad
 input: one line ``lhd scenario <command>: error: <file or node>: <problem>`` on stderr.
@@ -119,13 +120,15 @@ class Placer:
         sc = self.scenario
         return float(sc.floor(xy)) if sc.floor else default
 
-    def along_route(self, s: float):
-        """The clearance of the machine at ``s`` [m] along the scenario's route, facing along it."""
+    def along_route(self, s: float, margin: tuple[float, float] | None = None):
+        """The clearance of the machine at ``s`` [m] along the scenario's route, facing along it
+        (with ``margin``: and around it, as :meth:`around`)."""
         from lhd_mujoco.envs.scenario import _heading
 
         route = self.scenario.route
         xy = route.position(s)
-        return self.clearance(xy, _heading(route, s), self._floor_z(xy, self.scenario.start[2]))
+        at = (xy, _heading(route, s), self._floor_z(xy, self.scenario.start[2]))
+        return self.clearance(*at) if margin is None else self.around(*at, margin)
 
 
 def _pm(v: float) -> tuple[float, ...]:
@@ -445,11 +448,14 @@ def _routes(args: argparse.Namespace) -> int:
     return 0
 
 
-def clear_intervals(placer: Placer, step: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Distances along the route [m] and whether the machine facing along it stands clear."""
+def clear_intervals(
+    placer: Placer, step: float = 1.0, margin: tuple[float, float] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distances along the route [m] and whether the machine facing along it stands clear
+    (with ``margin``: around it too, :meth:`Placer.around`)."""
     route = placer.scenario.route
     s = np.arange(0.0, route.length + 1e-9, step)
-    ok = np.array([not placer.along_route(float(v)).touching for v in s])
+    ok = np.array([not placer.along_route(float(v), margin).touching for v in s])
     return s, ok
 
 
@@ -475,17 +481,19 @@ def _check(args: argparse.Namespace) -> int:
         scenario = resolve_scenario(cfg)
         if scenario.route is None:
             raise ValueError(f"{args.file}: the scenario's tunnel has no route")
+        margin = _margin(args)
         placer = Placer(scenario, machine_config(args.machine))
-        start = placer.clearance(scenario.start[:2], scenario.start_yaw, scenario.start[2])
-        s, ok = clear_intervals(placer, args.step)
+        start = placer.around(scenario.start[:2], scenario.start_yaw, scenario.start[2], margin)
+        s, ok = clear_intervals(placer, args.step, margin)
     except ValueError as e:
         return _fail("check", str(e))
     print(
         f"lhd scenario check: {args.file}: route {scenario.route.length:.1f} m; the start "
         f"({scenario.start[0]:.1f}, {scenario.start[1]:.1f}) is "
         + ("clear" if not start.touching else f"NOT clear ({start.describe()})")
+        + f", {margin_text(margin)}"
     )
-    print(f"  clear placements facing along the route (every {args.step:g} m):")
+    print(f"  clear placements facing along the route (every {args.step:g} m), the same margin:")
     for a, b in _runs(s, ok):
         p = scenario.route.position(a)
         print(f"    s = {a:5.1f} .. {b:5.1f} m  (from ({p[0]:.1f}, {p[1]:.1f}))")
@@ -573,4 +581,5 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     chk.add_argument("file", help="a scenario TOML or a bundled name")
     chk.add_argument("--machine", default="lhd")
     chk.add_argument("--step", type=float, default=1.0, help="placement spacing [m]")
+    _margin_arguments(chk)
     chk.set_defaults(func=_check)
