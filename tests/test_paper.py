@@ -183,3 +183,36 @@ def test_routes_study_quick_mode_writes_its_report(tmp_path) -> None:
     section = results_section(out)  # what docs/results.md says of it
     assert f"| 0 | {goals} of {len(unseen)} |" in section and "any_route.md" in section
     assert "Not run yet" in results_section(tmp_path)
+
+
+def test_a_report_moves_into_place_only_the_files_it_wrote(tmp_path) -> None:
+    """``lhd experiment``'s reports are written aside and moved into place file by file: a
+    file of the folder edited while the report was being made (its greedy drives take
+    minutes) keeps the edit; a report that fails leaves the folder as it was."""
+    from lhd_mujoco.cli.experiment import _write_aside
+
+    out = tmp_path / "docs"
+    out.mkdir()
+    (out / "notes.md").write_text("before")
+    (out / "report.md").write_text("old report")
+
+    def write(tmp):
+        (out / "notes.md").write_text("edited meanwhile")
+        (tmp / "report.md").write_text("new report")
+        (tmp / "figures").mkdir()
+        (tmp / "figures" / "curve.png").write_bytes(b"png")
+        return tmp / "report.md"
+
+    assert _write_aside(out, write, log=lambda _: None) == out / "report.md"
+    assert (out / "report.md").read_text() == "new report"
+    assert (out / "notes.md").read_text() == "edited meanwhile"
+    assert (out / "figures" / "curve.png").read_bytes() == b"png"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["docs"]
+
+    def fail(tmp):
+        (tmp / "report.md").write_text("half")
+        raise RuntimeError("the drives failed")
+
+    with pytest.raises(RuntimeError):
+        _write_aside(out, fail, log=lambda _: None)
+    assert (out / "report.md").read_text() == "new report"

@@ -135,19 +135,25 @@ def _run(
 
 
 def _write_aside(out_dir: Path, write: Callable[[Path], Path], log: Callable[[str], None]) -> Path:
-    """Write a report into a copy of ``out_dir`` and move the copy into place (nothing
-    half-written); returns the report's path there."""
+    """Write a report into a copy of ``out_dir`` and move the files it wrote into place, each
+    with ``os.replace`` (nothing half-written); returns the report's path there. The other
+    files of ``out_dir`` are left as they are: a report takes minutes (the greedy drives), and
+    a file edited meanwhile keeps the edit."""
     tmp = out_dir.with_name(f".{out_dir.name}.tmp")
     if tmp.exists():
         shutil.rmtree(tmp)
     if out_dir.exists():
-        shutil.copytree(out_dir, tmp)
+        shutil.copytree(out_dir, tmp)  # copies the times too: what the report writes is newer
     else:
         tmp.mkdir(parents=True)
+    copied = {p: p.stat().st_mtime_ns for p in tmp.rglob("*") if p.is_file()}
     report = write(tmp)
-    if out_dir.exists():
-        shutil.rmtree(out_dir)
-    os.replace(tmp, out_dir)
+    written = [p for p in tmp.rglob("*") if p.is_file() and copied.get(p) != p.stat().st_mtime_ns]
+    for p in written:
+        target = out_dir / p.relative_to(tmp)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(p, target)
+    shutil.rmtree(tmp)
     log(f"written: {out_dir / report.name}")
     return out_dir / report.name
 
