@@ -216,3 +216,37 @@ def test_a_report_moves_into_place_only_the_files_it_wrote(tmp_path) -> None:
     with pytest.raises(RuntimeError):
         _write_aside(out, fail, log=lambda _: None)
     assert (out / "report.md").read_text() == "new report"
+
+
+def test_the_routes_study_refreshes_its_section_of_results_md(tmp_path) -> None:
+    """``lhd experiment routes`` puts its seeds' numbers into ``results.md``'s section of it
+    (the file ``lhd experiment paper`` writes), and leaves the rest of the file as it was."""
+    import json
+
+    from lhd_mujoco.studies.any_route import RESULTS_HEAD, refresh_results
+
+    assert not refresh_results(tmp_path)  # no results.md: nothing written
+    drive = {"goal": {"outcome": "goal"}, "crash": {"outcome": "crash"}}
+    data = {
+        "experiment": "tcb_dqn_any_route",
+        "eval_routes": "configs/routes/jinchuan_mine_map",
+        "scripted": [drive["goal"]] * 3 + [drive["crash"]],
+        "seeds": [
+            {"seed": 0, "unseen": [drive["goal"]] * 2 + [drive["crash"]] * 2,
+             "seen_synthetic": [drive["goal"]] * 5},
+        ],
+    }  # fmt: skip
+    (tmp_path / "any_route.json").write_text(json.dumps(data))
+    before = "# Results\n\nThe paper's rows.\n\n"
+    after = "\n## Another study\n\nIts rows.\n"
+    old = RESULTS_HEAD + "\nstale numbers\n\n| 0 | 13 of 24 | 11 | 29 of 30 |\n"
+    (tmp_path / "results.md").write_text(before + old + after)
+    assert refresh_results(tmp_path)
+    text = (tmp_path / "results.md").read_text()
+    assert text.startswith(before + RESULTS_HEAD) and text.endswith(after)
+    assert "| 0 | 2 of 4 | 2 | 5 of 5 |" in text and "drives 3 of them" in text
+    assert "13 of 24" not in text and "stale" not in text
+    (tmp_path / "results.md").write_text(before + old)  # the section last in the file
+    assert refresh_results(tmp_path)
+    text = (tmp_path / "results.md").read_text()
+    assert text.startswith(before) and text.endswith("| 0 | 2 of 4 | 2 | 5 of 5 |\n")

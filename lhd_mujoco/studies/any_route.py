@@ -251,6 +251,8 @@ def write_report(
     }
     atomic_write_json(out / "any_route.json", data, indent=1)
     path = atomic_write_text(out / "any_route.md", "\n".join(md) + "\n")
+    if refresh_results(out):
+        log(f"  {out / 'results.md'}: its section of this study refreshed")
     rates = ", ".join(f"{count(s['unseen'])}/{len(s['unseen'])}" for s in per_seed)
     log(f"  unseen mine-map routes at the goal per seed: {rates}; scripted {count(scripted)}")
     return path
@@ -292,11 +294,33 @@ def _figure(per_seed: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
+RESULTS_HEAD = "## Beyond the paper: one policy for any route\n"
+
+
+def refresh_results(docs: Path) -> bool:
+    """Put :func:`results_section` in place of this study's section of ``docs/results.md``
+    (``lhd experiment paper`` writes that file, with the section as this study last left it);
+    False, nothing written, where there is no such file or section."""
+    path = docs / "results.md"
+    if not path.is_file():
+        return False
+    text = path.read_text()
+    start = text.find(RESULTS_HEAD)
+    if start < 0:
+        return False
+    end = text.find("\n## ", start + len(RESULTS_HEAD))
+    end = len(text) if end < 0 else end + 1
+    old = text[start:end]
+    section = results_section(docs).rstrip("\n") + old[len(old.rstrip("\n")) :]
+    atomic_write_text(path, text[:start] + section + text[end:])
+    return True
+
+
 def results_section(docs: Path) -> str:
     """What ``docs/results.md`` says of this study beside the definite-route results: each
     seed's unseen mine-map routes at the goal and the scripted agent's, from
     ``docs/any_route.json`` (written by ``lhd experiment routes``), or how to make it."""
-    head = "## Beyond the paper: one policy for any route\n\n"
+    head = RESULTS_HEAD + "\n"
     path = docs / "any_route.json"
     if not path.is_file():
         return head + "Not run yet: `tools/run lhd experiment routes` writes `any_route.md`.\n"
