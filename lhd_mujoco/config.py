@@ -426,9 +426,10 @@ class WallFollowerCfg:
     """``route`` hand-over: while the route's next junction (``LhdTunnelEnv.next_junction``:
     the first the front axle is not yet 5 m past) lies farther ahead than this [m] along the
     route, or none is left, the follower keeps control even where the straight-drift pattern
-    breaks (a niche, a wide spot, a bend of a real drift): a machine that knows its route is
-    given control only where the route decides something. inf: the pattern decides
-    everywhere."""
+    breaks (a niche, a wide spot, a bend of a real drift), unless the machine is still turned
+    (``tunnel_env.HANDBACK_ARTICULATION``, 10 degrees: an agent finishing a turn keeps it): a
+    machine that knows its route is given control only where the route decides something.
+    inf: the pattern decides everywhere."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -60,7 +60,8 @@ AGENT, FOLLOWER = "agent", "follower"
 TURN_PASSED = 5.0
 #: ``follower.route_within``: the largest articulation [rad] at which the follower takes control
 #: back where the straight-drift pattern is broken (a machine still turned is finishing a turn:
-#: the agent that began it keeps it; measured on the mine map's unseen routes, docs/any_route.md).
+#: the agent that began it keeps it; measured on the mine map's unseen routes:
+#: docs/beyond_the_paper.md, "Control only near the route's junctions").
 HANDBACK_ARTICULATION = math.radians(10.0)
 
 
