@@ -191,6 +191,21 @@ def test_routes_writes_every_route_between_drift_ends(tmp_path, capsys) -> None:
         assert not any(_around(placer, scenario, 0.25, 5.0)), f  # the default margin
     assert len(pairs) == 12
     assert not list(tmp_path.glob(".routes.*"))  # the temporary folder is gone
+    made_by = "# Made by `lhd scenario routes synthetic:intersection --machine lhd_3t`: route"
+    assert all(f.read_text().startswith(made_by) for f in files)
+
+
+def test_routes_made_by_names_the_flags_that_made_the_set() -> None:
+    """A route set's 'Made by' command remakes it: the flags that differ from the defaults."""
+    import argparse
+
+    from lhd_mujoco.cli.scenario import _routes_flags
+
+    args = dict(min_junctions=1, max_junctions=2, start_s=4.0, step=0.5, drivable=False)
+    assert _routes_flags(argparse.Namespace(**args)) == ""
+    args.update(min_junctions=3, max_junctions=3, step=0.25, drivable=True)
+    flags = _routes_flags(argparse.Namespace(**args))
+    assert flags == " --min-junctions 3 --max-junctions 3 --step 0.25 --drivable"
 
 
 @pytest.mark.parametrize(

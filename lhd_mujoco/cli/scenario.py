@@ -417,7 +417,7 @@ def _routes(args: argparse.Namespace) -> int:
             name = f"{folder.name}_{a}_{b}.toml"
             comment = (
                 f"Made by `lhd scenario routes {args.meshdir} --machine {args.machine}"
-                f"{_margin_flags(margin)}`: route "
+                f"{_routes_flags(args)}{_margin_flags(margin)}`: route "
                 f"{made.route_length:.1f} m through nodes {made.route_nodes} "
                 f"({len(junctions)} junction(s)); the machine starts clear {made.start_s:g} m "
                 f"from node {a}, and {margin_text(margin)}."
@@ -520,6 +520,21 @@ def _margin(args: argparse.Namespace) -> tuple[float, float]:
     if args.margin < 0 or args.yaw_margin < 0:
         raise ValueError(f"--margin {args.margin:g} / --yaw-margin {args.yaw_margin:g}: need >= 0")
     return (args.margin, args.yaw_margin)
+
+
+def _routes_flags(args: argparse.Namespace) -> str:
+    """The ``routes`` flags other than the machine and the margin that differ from their
+    defaults, as given on the command line ('' for none)."""
+    out = ""
+    for flag, value, default in (
+        ("--min-junctions", args.min_junctions, 1),
+        ("--max-junctions", args.max_junctions, 2),
+        ("--start-s", args.start_s, 4.0),
+        ("--step", args.step, 0.5),
+    ):
+        if value != default:
+            out += f" {flag} {value:g}"
+    return out + (" --drivable" if args.drivable else "")
 
 
 def _margin_flags(margin: tuple[float, float]) -> str:
