@@ -522,16 +522,16 @@ def _margin(args: argparse.Namespace) -> tuple[float, float]:
     return (args.margin, args.yaw_margin)
 
 
+#: ``routes``: the defaults of its numeric flags (the parser's, and what its "Made by" leaves out).
+ROUTES_DEFAULTS = {"--min-junctions": 1, "--max-junctions": 2, "--start-s": 4.0, "--step": 0.5}
+
+
 def _routes_flags(args: argparse.Namespace) -> str:
     """The ``routes`` flags other than the machine and the margin that differ from their
     defaults, as given on the command line ('' for none)."""
     out = ""
-    for flag, value, default in (
-        ("--min-junctions", args.min_junctions, 1),
-        ("--max-junctions", args.max_junctions, 2),
-        ("--start-s", args.start_s, 4.0),
-        ("--step", args.step, 0.5),
-    ):
+    for flag, default in ROUTES_DEFAULTS.items():
+        value = getattr(args, flag[2:].replace("-", "_"))
         if value != default:
             out += f" {flag} {value:g}"
     return out + (" --drivable" if args.drivable else "")
@@ -580,10 +580,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "meshdir", help="an imported tunnel folder (meshes/<id>), scan:<file> or synthetic:<name>"
     )
     rts.add_argument("--machine", default="lhd", help="machine class (as for `new`)")
-    rts.add_argument("--min-junctions", type=int, default=1)
-    rts.add_argument("--max-junctions", type=int, default=2)
-    rts.add_argument("--start-s", type=float, default=4.0, help="first start tried [m]")
-    rts.add_argument("--step", type=float, default=0.5, help="start search step [m]")
+    d = ROUTES_DEFAULTS
+    rts.add_argument("--min-junctions", type=int, default=d["--min-junctions"])
+    rts.add_argument("--max-junctions", type=int, default=d["--max-junctions"])
+    rts.add_argument("--start-s", type=float, default=d["--start-s"], help="first start tried [m]")
+    rts.add_argument("--step", type=float, default=d["--step"], help="start search step [m]")
     _margin_arguments(rts)
     rts.add_argument(
         "--drivable",

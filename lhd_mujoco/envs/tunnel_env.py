@@ -256,14 +256,15 @@ class LhdTunnelEnv(gym.Env):
         if follower.handover != "route":
             return self.follower.in_control(self.reading)
         junction = self.next_junction()
-        if junction is None:
-            turn = None
-            far = math.isfinite(follower.route_within)
-        else:
-            s_j, turn = junction
-            far = s_j - self.scenario.route.project(self.front_axle()) > follower.route_within
-        if far and abs(self.handles.articulation(self.data)) <= HANDBACK_ARTICULATION:
-            return True
+        turn = None if junction is None else junction[1]
+        if math.isfinite(follower.route_within):  # off (inf): no projection on every step
+            far = (
+                junction is None
+                or junction[0] - self.scenario.route.project(self.front_axle())
+                > follower.route_within
+            )
+            if far and abs(self.handles.articulation(self.data)) <= HANDBACK_ARTICULATION:
+                return True
         return self.follower.in_control(self.reading, turn)
 
     def _observation(self) -> np.ndarray:
