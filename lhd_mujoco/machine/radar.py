@@ -193,6 +193,18 @@ class Radar:
             mujoco.mju_quat2Mat(rot, model.cam_quat[cid])
             dirs = fan.dirs_cam @ rot.reshape(3, 3).T
             self._plane[name] = (np.array(model.cam_pos[cid][:2]), dirs[:, :2])
+        # per fan, what a cast needs, looked up once: its camera, ray count and cutoff, the
+        # heights of its layers and a distance buffer for each, and for the reading the
+        # factor from a ray's length to its depth along the axis
+        self._casts = []
+        for name, fan in self.fans.items():
+            heights = (0.0, *(cfg.front_layers if name == C.RADAR_FRONT else ()))
+            buffers = [np.zeros(len(fan.tangents)) for _ in heights]
+            self._casts.append(
+                (name, self.cam_ids[name], fan.dirs_cam, fan.cutoff, heights, buffers)
+            )
+        self._axial = {n: np.sqrt(1.0 + f.tangents**2) for n, f in self.fans.items()}
+        self._cutoff = {n: f.cutoff for n, f in self.fans.items()}
 
     @property
     def has_sensors(self) -> bool:
@@ -220,31 +232,22 @@ class Radar:
         generator's Gaussian noise (the forward-looking rays' too)."""
         noise = rng if self.cfg.noise > 0 else None
         raw = {}
-        for name, fan in self.fans.items():
-            origin, dirs = self.ray_frames(data, name)
-            dist, geomid = self._dist[name], self._geomid[name]
-            up = data.cam_xmat[self.cam_ids[name]].reshape(3, 3)[:, 1]  # the fan's up axis
-            layers = self.cfg.front_layers if name == C.RADAR_FRONT else ()
-            near = np.full(len(fan.tangents), np.inf)
-            for height in (0.0, *layers):
-                mujoco.mj_multiRay(
-                    model,
-                    data,
-                    origin + height * up,
-                    dirs.reshape(-1),
-                    self._geomgroup,
-                    1,
-                    -1,
-                    geomid,
-                    dist,
-                    None,
-                    len(fan.tangents),
-                    fan.cutoff,
-                )
-                near = np.where(dist >= 0.0, np.minimum(near, dist), near)  # -1: no hit
-            raw[name] = np.where(np.isfinite(near), near, -1.0)
-            if noise is not None:
-                raw[name] = self._perturbed(raw[name], noise)
+        xpos, xmat, group = data.cam_xpos, data.cam_xmat, self._geomgroup
+        for name, cid, dirs_cam, cutoff, heights, buffers in self._casts:
+            rot = xmat[cid].reshape(3, 3)
+            dirs = (dirs_cam @ rot.T).reshape(-1)  # as ray_frames
+            origin, ids, n = xpos[cid], self._geomid[name], len(buffers[0])
+            for height, dist in zip(heights, buffers, strict=True):
+                at = origin + height * rot[:, 1] if height else origin  # along the fan's up
+                mujoco.mj_multiRay(model, data, at, dirs, group, 1, -1, ids, dist, None, n, cutoff)
+            if len(buffers) == 1:
+                near = buffers[0].copy()
+            else:  # each ray's nearest hit over the layers (-1: no hit in any)
+                hits = np.stack(buffers)
+                hits[hits < 0.0] = np.inf
+                near = hits.min(axis=0)
+                near[near == np.inf] = -1.0
+            raw[name] = near if noise is None else self._perturbed(near, noise)
         reading = self._reading(raw)
         if self.cfg.lookahead_range > 0:
             reading.lookahead = self._cast_lookahead(model, data, noise)
@@ -305,10 +308,9 @@ class Radar:
             hit = (d >= 0.0) & (d < fan.limits)
             dist[name] = np.where(hit, d, np.nan)
             origin, dirs = self._plane[name]
-            seen = np.where((d >= 0.0) & (d < fan.cutoff), d, np.nan)
+            seen = np.where((d >= 0.0) & (d < self._cutoff[name]), d, np.nan)
             points[name] = origin + seen[:, None] * dirs
-            axial = d / np.sqrt(1.0 + fan.tangents**2)
-            along[name] = float(axial[hit].min()) if hit.any() else fan.depth
+            along[name] = float((d[hit] / self._axial[name][hit]).min()) if hit.any() else fan.depth
         return RadarReading(
             dist=dist,
             front_detected=bool(np.isfinite(dist[C.RADAR_FRONT]).any()),
