@@ -62,6 +62,21 @@ def test_convergence_criterion() -> None:
     assert converged_at(np.ones(10), window=20) is None  # too short to tell
 
 
+def test_map_jobs_returns_each_call_in_order_whatever_the_processes() -> None:
+    """The reports' drives (``map_jobs``): the same results, in the order of the calls, from
+    one process or several; a call that fails fails the whole map."""
+    import math
+
+    from lhd_mujoco.studies.paper import map_jobs
+
+    calls = [(n, k) for n in range(9, 5, -1) for k in range(4)]
+    expect = [math.comb(n, k) for n, k in calls]
+    assert map_jobs(math.comb, calls, jobs=1) == expect
+    assert map_jobs(math.comb, calls, jobs=2) == expect
+    with pytest.raises(ValueError):
+        map_jobs(math.comb, [(3, 1), (3, -1)], jobs=2)
+
+
 def test_a_killed_study_reuses_finished_runs_and_resumes_the_interrupted(tmp_path) -> None:
     """``lhd experiment paper`` SIGKILLed in its second run, then started again: the first run
     is reused, the second resumed from its checkpoint, and both equal an uninterrupted study."""
@@ -161,13 +176,18 @@ def test_routes_study_quick_mode_writes_its_report(tmp_path) -> None:
     from lhd_mujoco.cli.experiment import routes_main
     from lhd_mujoco.envs.scenario import route_configs
     from lhd_mujoco.learning.experiment import load_experiment
-    from lhd_mujoco.studies.any_route import EVAL_ROUTES, EXPERIMENT, results_section
+    from lhd_mujoco.studies.any_route import (
+        EVAL_ROUTES,
+        EXPERIMENT,
+        HELD_OUT_ROUTES,
+        results_section,
+    )
 
     trained = load_experiment(EXPERIMENT).env.routes
     unseen = [r.description for r in route_configs([EVAL_ROUTES]) if r not in trained]
     assert 0 < len(unseen) < len(route_configs([EVAL_ROUTES]))
     out = tmp_path / "docs"
-    path = routes_main(out, quick=True, jobs=1, ray_address=None, log=lambda *_: None)
+    path = routes_main(out, quick=True, jobs=2, ray_address=None, log=lambda *_: None)
     text = path.read_text()
     assert path.name == "any_route.md" and "lhd experiment routes --quick" in text
     data = json.loads((out / "any_route.json").read_text())
@@ -177,6 +197,14 @@ def test_routes_study_quick_mode_writes_its_report(tmp_path) -> None:
     assert [d["route"] for d in data["scripted"]] == unseen
     assert {d["outcome"] for d in seed["unseen"]} <= {"goal", "crash", "time out"}
     assert len(seed["seen_synthetic"]) == 30
+    # the hand-over as deployed, on the same routes; the held-out routes, none trained on
+    held = [r.description for r in route_configs([HELD_OUT_ROUTES])]
+    assert not set(held) & {r.description for r in trained} and len(held) == 28
+    assert sorted(d["route"] for d in seed["unseen_deployed"]) == sorted(unseen)
+    for name in ("held_out", "held_out_deployed"):
+        assert sorted(d["route"] for d in seed[name]) == sorted(held)
+    assert [d["route"] for d in data["scripted_held_out"]] == held
+    assert "follower.route_within=12" in text and HELD_OUT_ROUTES in text
     assert (out / "figures" / "any_route.png").stat().st_size > 5000
     assert not list(tmp_path.glob(".docs.tmp*"))
     goals = sum(d["outcome"] == "goal" for d in seed["unseen"])
@@ -230,9 +258,14 @@ def test_the_routes_study_refreshes_its_section_of_results_md(tmp_path) -> None:
     data = {
         "experiment": "tcb_dqn_any_route",
         "eval_routes": "configs/routes/jinchuan_mine_map",
+        "held_out_routes": "configs/routes/jinchuan_mine_map_3_junctions",
+        "deployed": ["follower.route_within=12"],
         "scripted": [drive["goal"]] * 3 + [drive["crash"]],
+        "scripted_held_out": [drive["goal"]] * 6,
         "seeds": [
             {"seed": 0, "unseen": [drive["goal"]] * 2 + [drive["crash"]] * 2,
+             "unseen_deployed": [drive["goal"]] * 3 + [drive["crash"]],
+             "held_out_deployed": [drive["goal"]] * 5 + [drive["crash"]],
              "seen_synthetic": [drive["goal"]] * 5},
         ],
     }  # fmt: skip
@@ -244,9 +277,10 @@ def test_the_routes_study_refreshes_its_section_of_results_md(tmp_path) -> None:
     assert refresh_results(tmp_path)
     text = (tmp_path / "results.md").read_text()
     assert text.startswith(before + RESULTS_HEAD) and text.endswith(after)
-    assert "| 0 | 2 of 4 | 2 | 5 of 5 |" in text and "drives 3 of them" in text
+    row = "| 0 | 2 of 4 | 2 | 3 of 4 | 5 of 6 | 5 of 5 |"
+    assert row in text and "drives 3 of them" in text and "6 routes through 3" in text
     assert "13 of 24" not in text and "stale" not in text
     (tmp_path / "results.md").write_text(before + old)  # the section last in the file
     assert refresh_results(tmp_path)
     text = (tmp_path / "results.md").read_text()
-    assert text.startswith(before) and text.endswith("| 0 | 2 of 4 | 2 | 5 of 5 |\n")
+    assert text.startswith(before) and text.endswith(row + "\n")

@@ -92,7 +92,8 @@ def _seeds_study(
     log: Callable[[str], None],
 ) -> Path:
     """The seeds of one experiment (``study``: a module with ``plan_runs`` and
-    ``write_report``), one in quick mode, and their report written aside."""
+    ``write_report``), one in quick mode, and their report written aside (its greedy drives
+    on ``jobs`` processes as well)."""
     t0 = time.perf_counter()
     seeds = 1 if quick else seeds
     results, where = _run(which, study.plan_runs(seeds, episodes), out_dir, quick, jobs,
@@ -107,6 +108,7 @@ def _seeds_study(
             where=where,
             quick=quick,
             log=log,
+            jobs=jobs or os.cpu_count() or 1,
         ),
         log,
     )

@@ -5,9 +5,12 @@ on, written up in ``docs/any_route.md`` with a figure and ``any_route.json``.
 Per seed: goals per 500 training episodes and in the last 100; the final greedy policy on the
 unseen routes of the mine map (``lhd eval RUN --scenario configs/routes/jinchuan_mine_map
 --unseen start_noise=0 start_yaw_noise=0``, one episode a route from its start, with the
-config's radar noise; once more with the training's start noise) and on the synthetic routes
-it trained on. Beside them, what the TCB decisions can reach at all on the same routes: a
-scripted agent that decides as pure pursuit would (:func:`scripted_drive`).
+config's radar noise; once more with the training's start noise), the same with the
+hand-over as deployed (:data:`DEPLOYED`), on the held-out routes through 3 junctions
+(:data:`HELD_OUT_ROUTES`) with and without it, and on the synthetic routes it trained on.
+Beside them, what the TCB decisions can reach at all on the unseen and the held-out routes:
+a scripted agent that decides as pure pursuit would (:func:`scripted_drive`). The drives run
+on the experiment's processes (``jobs``), each independent of where it runs.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from lhd_mujoco.learning.evaluate import evaluate
 from lhd_mujoco.learning.experiment import load_experiment
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.runs import Run
-from lhd_mujoco.studies.paper import RunSpec, load_rows, seeds_provenance
+from lhd_mujoco.studies.paper import RunSpec, load_rows, map_jobs, seeds_provenance
 from lhd_mujoco.tunnel.topology import RouteGraph
 from lhd_mujoco.util.atomic import atomic_write_json, atomic_write_text
 
@@ -44,7 +47,23 @@ BLOCK = 500  # episodes per column of the per-block counts
 #: The greedy drives start where each route's scenario says (the training's start noise is a
 #: randomisation, not part of the route); the radar noise stays (a property of the sensor).
 EXACT_START = ("start_noise=0", "start_yaw_noise=0")
-DRIVES = ("unseen", "unseen_start_noise", "seen_synthetic")  # the greedy drives of a seed
+#: Routes through 3 junctions of the mine map (``lhd scenario routes ... --min-junctions 3
+#: --max-junctions 3``): none of them trained on, none used to choose any setting.
+HELD_OUT_ROUTES = "configs/routes/jinchuan_mine_map_3_junctions"
+#: The hand-over as deployed beside the trained one: the wall-follower keeps control until the
+#: route's next junction is within 12 m (``follower.route_within``). The policies train
+#: without it; 12 m was chosen on the unseen routes of ``EVAL_ROUTES``, so only
+#: ``HELD_OUT_ROUTES`` tests it cleanly.
+DEPLOYED = ("follower.route_within=12",)
+#: The greedy drives of a seed
+DRIVES = (
+    "unseen",
+    "unseen_start_noise",
+    "unseen_deployed",
+    "held_out",
+    "held_out_deployed",
+    "seen_synthetic",
+)
 OUTCOME_COLOURS = {"goal": "tab:green", "crash": "tab:red", "time out": "tab:orange"}
 
 
@@ -108,28 +127,40 @@ def _greedy(
     ]
 
 
-def seed_summary(root: Path, seed: int) -> dict[str, Any]:
-    """One seed's training figures and greedy drives (see the module docstring)."""
+def _drive_jobs(root: Path) -> dict[str, list[tuple]]:
+    """Per drive of :data:`DRIVES`, the greedy evaluations it is made of (arguments of
+    :func:`_greedy`), in order."""
+    mine, held = (str(paths.REPO_DIR / f) for f in (EVAL_ROUTES, HELD_OUT_ROUTES))
+    return {
+        "unseen": [(root, mine, True, EXACT_START)],
+        "unseen_start_noise": [(root, mine, True)],
+        "unseen_deployed": [(root, mine, True, EXACT_START + DEPLOYED)],
+        "held_out": [(root, held, True, EXACT_START)],
+        "held_out_deployed": [(root, held, True, EXACT_START + DEPLOYED)],
+        "seen_synthetic": [
+            (root, str(paths.REPO_DIR / s), False, EXACT_START) for s in TRAINED_SETS
+        ],
+    }
+
+
+def _job(kind: str, args: tuple) -> list[dict[str, Any]]:
+    """One of a report's drives, for :func:`~lhd_mujoco.studies.paper.map_jobs`: ``greedy``
+    (:func:`_greedy`) or ``scripted`` (:func:`scripted_drive`)."""
+    return _greedy(*args) if kind == "greedy" else scripted_drive(*args)
+
+
+def seed_summary(root: Path, seed: int, drives: dict[str, list[dict]]) -> dict[str, Any]:
+    """One seed's training figures and its greedy ``drives`` (see the module docstring)."""
     rows = load_rows(str(root))
     goal = rows["success"].astype(bool)
     n = len(goal)
-    folder = str(paths.REPO_DIR / EVAL_ROUTES)
-    mine = _greedy(root, folder, unseen=True, overrides=EXACT_START)
-    noisy = _greedy(root, folder, unseen=True)
-    seen = [
-        d
-        for s in TRAINED_SETS
-        for d in _greedy(root, str(paths.REPO_DIR / s), overrides=EXACT_START)
-    ]
     return {
         "seed": seed,
         "episodes": n,
         f"goals_per_{BLOCK}": [int(goal[k : k + BLOCK].sum()) for k in range(0, n, BLOCK)],
         "goals_last100": int(goal[-100:].sum()),
         "wall_s": float(rows["wall_time"].sum()) if n else 0.0,
-        "unseen": mine,
-        "unseen_start_noise": noisy,
-        "seen_synthetic": seen,
+        **drives,
         "trained_routes": len(Run(root).experiment().env.routes),
     }
 
@@ -160,20 +191,49 @@ def write_report(
     where: str,
     quick: bool,
     log: Callable[[str], None] = print,
+    jobs: int = 1,
 ) -> Path:
     """``out/any_route.md``, ``out/any_route.json`` and ``out/figures/any_route.png`` from
-    the finished runs ``results``."""
-    per_seed = [seed_summary(Path(r["root"]), r["spec"].seed) for r in results]
+    the finished runs ``results``, their greedy drives on ``jobs`` processes."""
     cfg = Run(Path(results[0]["root"])).experiment()  # the runs' config, as they trained
-    unseen_cfgs = [
-        r for r in route_configs([str(paths.REPO_DIR / EVAL_ROUTES)]) if r not in cfg.env.routes
+
+    def not_trained(folder: str) -> list:
+        return [r for r in route_configs([str(paths.REPO_DIR / folder)]) if r not in cfg.env.routes]
+
+    unseen_cfgs, held_cfgs = not_trained(EVAL_ROUTES), not_trained(HELD_OUT_ROUTES)
+    # every drive of the report, each an evaluation of one run or the scripted agent on one
+    # route set, on `jobs` processes
+    jobs_of = [
+        (i, name, ("greedy", args))
+        for i, r in enumerate(results)
+        for name, calls in _drive_jobs(Path(r["root"])).items()
+        for args in calls
     ]
-    log(f"  scripted agent on the {len(unseen_cfgs)} unseen routes")
-    scripted = scripted_drive(
-        dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, routes=tuple(unseen_cfgs))), log
+    for name, routes in (("unseen", unseen_cfgs), ("held_out", held_cfgs)):
+        env = dataclasses.replace(cfg.env, routes=tuple(routes))
+        jobs_of.append((-1, name, ("scripted", (dataclasses.replace(cfg, env=env),))))
+    log(
+        f"  {len(jobs_of)} drives ({len(unseen_cfgs)} unseen routes, {len(held_cfgs)} held out, "
+        f"the scripted agent on both) on {jobs} process(es)"
     )
-    scripted_by = {s["route"]: s["outcome"] for s in scripted}
-    n_unseen = len(unseen_cfgs)
+    outs = map_jobs(_job, [job for *_, job in jobs_of], jobs)
+    drives: list[dict[str, list]] = [{name: [] for name in DRIVES} for _ in results]
+    scripted_of: dict[str, list[dict]] = {}
+    for (i, name, _), done in zip(jobs_of, outs, strict=True):
+        if i < 0:
+            scripted_of[name] = done
+            for d in done:
+                if d["outcome"] != "goal":
+                    log(f"  scripted: {d['route']}: {d['outcome']} at ({d['xy'][0]}, {d['xy'][1]})")
+        else:
+            drives[i][name] += done
+    per_seed = [
+        seed_summary(Path(r["root"]), r["spec"].seed, d)
+        for r, d in zip(results, drives, strict=True)
+    ]
+    scripted, scripted_held = scripted_of["unseen"], scripted_of["held_out"]
+    scripted_by = {s["route"]: s["outcome"] for s in scripted + scripted_held}
+    n_unseen, n_held = len(unseen_cfgs), len(held_cfgs)
     episodes = max(s["episodes"] for s in per_seed)
 
     def count(drives: list[dict], outcome: str = "goal") -> int:
@@ -201,43 +261,71 @@ def write_report(
         f"what these actions can reach at all; it drives {count(scripted)} of the "
         f"{n_unseen}.\n"
     )
+    deployed = " ".join(DEPLOYED)
+    md.append(
+        f"Beside them, the hand-over as it may be deployed, `{deployed}` (the wall-follower "
+        "keeps control until the route's next junction is within that distance; the policies "
+        "trained without it), judged on the same unseen routes, where its distance was chosen, "
+        f"so not a clean test; and the held-out test: the {n_held} routes through 3 junctions "
+        f"of `{HELD_OUT_ROUTES}`, which nothing was trained on or chosen with (`lhd eval RUN "
+        f"--scenario {HELD_OUT_ROUTES} --unseen {' '.join(EXACT_START)} [{deployed}]`), "
+        f"where the scripted agent drives {count(scripted_held)} of the {n_held}.\n"
+    )
     if cfg.demo_episodes:
         md.append(demonstrations_line(cfg))
+
+    def share(drives: list[dict]) -> str:
+        return (
+            f"{count(drives)} of {len(drives)} ({100 * count(drives) / max(1, len(drives)):.0f} %)"
+        )
+
     head = f"| seed | goals per {BLOCK} training episodes | goals in the last 100 | unseen "
-    head += "mine-map routes at the goal | crashes | the same with start noise | trained "
-    head += "synthetic routes at the goal |"
-    md += [head, "|---" * 7 + "|"]
+    head += "mine-map routes at the goal | crashes | the same with start noise | the same, "
+    head += f"`{deployed}` | held-out 3-junction routes at the goal | the same, `{deployed}` "
+    head += "| trained synthetic routes at the goal |"
+    md += [head, "|---" * 10 + "|"]
     for s in per_seed:
         u, k, v = s["unseen"], s["seen_synthetic"], s["unseen_start_noise"]
         cells = [
             str(s["seed"]),
             " ".join(str(v) for v in s[f"goals_per_{BLOCK}"]),
             str(s["goals_last100"]),
-            f"{count(u)} of {len(u)} ({100 * count(u) / max(1, len(u)):.0f} %)",
+            share(u),
             str(count(u, "crash")),
             f"{count(v)} of {len(v)}",
+            share(s["unseen_deployed"]),
+            share(s["held_out"]),
+            share(s["held_out_deployed"]),
             f"{count(k)} of {len(k)}",
         ]
         md.append("| " + " | ".join(cells) + " |")
     md.append("")
-    md.append("Per unseen route (G goal, C crash, T time out):\n")
-    md += ["| route | scripted | " + " | ".join(f"seed {s['seed']}" for s in per_seed) + " |"]
-    md.append("|---" * (2 + len(per_seed)) + "|")
     letter = {"goal": "G", "crash": "C", "time out": "T"}
-    drives = [{d["route"]: d for d in s["unseen"]} for s in per_seed]
-    for c in unseen_cfgs:
-        cells = [c.description, letter[scripted_by[c.description]]]
-        for by_route in drives:
-            d = by_route[c.description]
-            cells.append(f"{letter[d['outcome']]} ({d['progress_m']:.0f} m)")
-        md.append("| " + " | ".join(cells) + " |")
-    md.append("")
+    for title, routes, names in (
+        ("Per unseen route", unseen_cfgs, ("unseen", "unseen_deployed")),
+        ("Per held-out route", held_cfgs, ("held_out", "held_out_deployed")),
+    ):
+        md.append(f"{title} (G goal, C crash, T time out; the distance driven along it):\n")
+        seeds = [f"seed {s['seed']}{extra}" for s in per_seed for extra in ("", f", {deployed}")]
+        md += ["| route | scripted | " + " | ".join(seeds) + " |"]
+        md.append("|---" * (2 + len(seeds)) + "|")
+        by_route = [{d["route"]: d for d in s[n]} for s in per_seed for n in names]
+        for c in routes:
+            cells = [c.description, letter[scripted_by[c.description]]]
+            for of in by_route:
+                d = of[c.description]
+                cells.append(f"{letter[d['outcome']]} ({d['progress_m']:.0f} m)")
+            md.append("| " + " | ".join(cells) + " |")
+        md.append("")
     md.append("![unseen routes driven](figures/any_route.png)\n")
     _figure(per_seed, out / "figures" / "any_route.png")
     data = {
         "experiment": EXPERIMENT,
         "eval_routes": EVAL_ROUTES,
+        "held_out_routes": HELD_OUT_ROUTES,
+        "deployed": list(DEPLOYED),
         "scripted": scripted,
+        "scripted_held_out": scripted_held,
         "seeds": [
             {
                 **{k: v for k, v in s.items() if k not in DRIVES},
@@ -253,8 +341,9 @@ def write_report(
     path = atomic_write_text(out / "any_route.md", "\n".join(md) + "\n")
     if refresh_results(out):
         log(f"  {out / 'results.md'}: its section of this study refreshed")
-    rates = ", ".join(f"{count(s['unseen'])}/{len(s['unseen'])}" for s in per_seed)
-    log(f"  unseen mine-map routes at the goal per seed: {rates}; scripted {count(scripted)}")
+    for name in ("unseen", "unseen_deployed", "held_out", "held_out_deployed"):
+        rates = ", ".join(f"{count(s[name])}/{len(s[name])}" for s in per_seed)
+        log(f"  {name} routes at the goal per seed: {rates}")
     return path
 
 
@@ -318,31 +407,42 @@ def refresh_results(docs: Path) -> bool:
 
 def results_section(docs: Path) -> str:
     """What ``docs/results.md`` says of this study beside the definite-route results: each
-    seed's unseen mine-map routes at the goal and the scripted agent's, from
+    seed's unseen mine-map routes at the goal (and with the hand-over deployed, and the
+    held-out routes with it) and the scripted agent's, from
     ``docs/any_route.json`` (written by ``lhd experiment routes``), or how to make it."""
     head = RESULTS_HEAD + "\n"
     path = docs / "any_route.json"
     if not path.is_file():
         return head + "Not run yet: `tools/run lhd experiment routes` writes `any_route.md`.\n"
     data = json.loads(path.read_text())
-    scripted = data["scripted"]
-    n = len(scripted)
-    at_goal = sum(d["outcome"] == "goal" for d in scripted)
-    rows = ["| seed | unseen mine-map routes at the goal | crashes | trained synthetic routes |"]
-    rows.append("|---|---|---|---|")
+    scripted, held = data["scripted"], data["scripted_held_out"]
+    deployed = " ".join(data["deployed"])
+
+    def goals(drives: list[dict], outcome: str = "goal") -> int:
+        return sum(d["outcome"] == outcome for d in drives)
+
+    rows = [
+        "| seed | unseen mine-map routes at the goal | crashes | the same, "
+        f"`{deployed}` | held-out 3-junction routes, `{deployed}` | trained synthetic routes |"
+    ]
+    rows.append("|---|---|---|---|---|---|")
     for s in data["seeds"]:
         u, k = s["unseen"], s["seen_synthetic"]
-        goals = sum(d["outcome"] == "goal" for d in u)
-        crashes = sum(d["outcome"] == "crash" for d in u)
-        synth = sum(d["outcome"] == "goal" for d in k)
-        rows.append(f"| {s['seed']} | {goals} of {len(u)} | {crashes} | {synth} of {len(k)} |")
+        dep, out = s["unseen_deployed"], s["held_out_deployed"]
+        rows.append(
+            f"| {s['seed']} | {goals(u)} of {len(u)} | {goals(u, 'crash')} | "
+            f"{goals(dep)} of {len(dep)} | {goals(out)} of {len(out)} | {goals(k)} of {len(k)} |"
+        )
     return (
         head
         + f"`{data['experiment']}.toml`, one TCB-DQN policy trained on routes of the synthetic "
         "scenes and of the real scans, driven greedily on the "
-        f"{n} routes of `{data['eval_routes']}` it never trained on (one episode a route from "
-        f"its start, radar noise on; the scripted agent with the same actions drives {at_goal} "
-        "of them): "
+        f"{len(scripted)} routes of `{data['eval_routes']}` it never trained on (one episode a "
+        "route from its start, radar noise on; the scripted agent with the same actions drives "
+        f"{goals(scripted)} of them), and with the hand-over deployed as `{deployed}` on those "
+        f"and on the {len(held)} routes through 3 junctions of `{data['held_out_routes']}`, "
+        "held out from training and from the choice of that setting (the scripted agent "
+        f"drives {goals(held)}): "
         "[any_route.md](any_route.md), from `tools/run lhd experiment routes`.\n\n"
         + "\n".join(rows)
         + "\n"

@@ -22,7 +22,14 @@ import numpy as np
 from lhd_mujoco.envs.scenario import resolve_scenario
 from lhd_mujoco.learning.evaluate import evaluate
 from lhd_mujoco.learning.experiment import load_experiment
-from lhd_mujoco.studies.paper import RunSpec, ci95, converged_at, load_rows, seeds_provenance
+from lhd_mujoco.studies.paper import (
+    RunSpec,
+    ci95,
+    converged_at,
+    load_rows,
+    map_jobs,
+    seeds_provenance,
+)
 
 EXPERIMENT = "tcb_dqn_network_dispatch"
 #: An intersection counts as passed when the front axle gets this far beyond it [m].
@@ -86,9 +93,11 @@ def write_report(
     where: str,
     quick: bool,
     log: Callable[[str], None] = print,
+    jobs: int = 1,
 ) -> Path:
     """``out/network_dispatch.md``, ``out/network_dispatch.json`` and
-    ``out/figures/network_dispatch.png`` from the finished runs ``results``."""
+    ``out/figures/network_dispatch.png`` from the finished runs ``results``, their greedy
+    episodes on ``jobs`` processes."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -96,9 +105,10 @@ def write_report(
 
     junctions = junctions_along_route()
     per_seed = []
-    for r in results:
+    greedies = map_jobs(greedy, [(r["root"],) for r in results], jobs)
+    for r, g in zip(results, greedies, strict=True):
         rows = load_rows(r["root"])
-        s = {"seed": r["spec"].seed, **summary(rows, junctions), **{"greedy": greedy(r["root"])}}
+        s = {"seed": r["spec"].seed, **summary(rows, junctions), **{"greedy": g}}
         s["goal_curve"] = rows["success"].astype(float).tolist()
         per_seed.append(s)
     episodes = max(s["episodes"] for s in per_seed)

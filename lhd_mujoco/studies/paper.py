@@ -241,6 +241,21 @@ def run_all(
     return out
 
 
+def map_jobs(fn: Callable[..., Any], args: list[tuple], jobs: int) -> list[Any]:
+    """``fn(*a)`` for every ``a`` of ``args``, in order, on up to ``jobs`` spawned processes
+    (in this one with ``jobs`` <= 1 or a single call; ``fn`` is a module-level function).
+    Each call is independent of where it runs, so the results are the same whatever
+    ``jobs``."""
+    if jobs <= 1 or len(args) <= 1:
+        return [fn(*a) for a in args]
+    import multiprocessing as mp
+
+    workers = min(jobs, len(args))
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = [pool.submit(fn, *a) for a in args]
+        return [f.result() for f in futures]
+
+
 # --- analysis --------------------------------------------------------------------------------
 def ci95(values: list[float]) -> tuple[float, float]:
     """Mean and the half-width of a 95 % t confidence interval across seeds."""
