@@ -64,7 +64,7 @@ def test_convergence_criterion() -> None:
 
 def test_map_jobs_returns_each_call_in_order_whatever_the_processes() -> None:
     """The reports' drives (``map_jobs``): the same results, in the order of the calls, from
-    one process or several; a call that fails fails the whole map."""
+    one process or several, each reported as it finishes; a call that fails fails the map."""
     import math
 
     from lhd_mujoco.studies.paper import map_jobs
@@ -72,7 +72,9 @@ def test_map_jobs_returns_each_call_in_order_whatever_the_processes() -> None:
     calls = [(n, k) for n in range(9, 5, -1) for k in range(4)]
     expect = [math.comb(n, k) for n, k in calls]
     assert map_jobs(math.comb, calls, jobs=1) == expect
-    assert map_jobs(math.comb, calls, jobs=2) == expect
+    seen: dict[int, int] = {}  # the progress callback: each call once, with its result
+    assert map_jobs(math.comb, calls, jobs=2, on_done=seen.__setitem__) == expect
+    assert seen == dict(enumerate(expect))
     with pytest.raises(ValueError):
         map_jobs(math.comb, [(3, 1), (3, -1)], jobs=2)
 

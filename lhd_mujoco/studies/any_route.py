@@ -216,7 +216,17 @@ def write_report(
         f"  {len(jobs_of)} drives ({len(unseen_cfgs)} unseen routes, {len(held_cfgs)} held out, "
         f"the scripted agent on both) on {jobs} process(es)"
     )
-    outs = map_jobs(_job, [job for *_, job in jobs_of], jobs)
+    finished = 0
+
+    def progress(k: int, drive: list[dict]) -> None:
+        nonlocal finished
+        finished += 1
+        i, name, _ = jobs_of[k]
+        who = "scripted agent" if i < 0 else f"seed {results[i]['spec'].seed}"
+        goals = sum(d["outcome"] == "goal" for d in drive)
+        log(f"  [{finished}/{len(jobs_of)}] {who}, {name}: {goals} of {len(drive)} at the goal")
+
+    outs = map_jobs(_job, [job for *_, job in jobs_of], jobs, on_done=progress)
     drives: list[dict[str, list]] = [{name: [] for name in DRIVES} for _ in results]
     scripted_of: dict[str, list[dict]] = {}
     for (i, name, _), done in zip(jobs_of, outs, strict=True):

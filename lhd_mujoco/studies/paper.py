@@ -241,19 +241,35 @@ def run_all(
     return out
 
 
-def map_jobs(fn: Callable[..., Any], args: list[tuple], jobs: int) -> list[Any]:
+def map_jobs(
+    fn: Callable[..., Any],
+    args: list[tuple],
+    jobs: int,
+    on_done: Callable[[int, Any], None] | None = None,
+) -> list[Any]:
     """``fn(*a)`` for every ``a`` of ``args``, in order, on up to ``jobs`` spawned processes
-    (in this one with ``jobs`` <= 1 or a single call; ``fn`` is a module-level function).
-    Each call is independent of where it runs, so the results are the same whatever
-    ``jobs``."""
+    (in this one with ``jobs`` <= 1 or a single call; ``fn`` is a module-level function);
+    ``on_done(i, result)`` as each call ``i`` finishes (progress). Each call is independent of
+    where it runs, so the results are the same whatever ``jobs``."""
+    results: list[Any] = [None] * len(args)
+
+    def done(i: int, result: Any) -> None:
+        results[i] = result
+        if on_done is not None:
+            on_done(i, result)
+
     if jobs <= 1 or len(args) <= 1:
-        return [fn(*a) for a in args]
+        for i, a in enumerate(args):
+            done(i, fn(*a))
+        return results
     import multiprocessing as mp
 
     workers = min(jobs, len(args))
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(fn, *a) for a in args]
-        return [f.result() for f in futures]
+        futures = {pool.submit(fn, *a): i for i, a in enumerate(args)}
+        for f in as_completed(futures):
+            done(futures[f], f.result())
+    return results
 
 
 # --- analysis --------------------------------------------------------------------------------
