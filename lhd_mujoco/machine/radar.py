@@ -183,7 +183,6 @@ class Radar:
         self._geomgroup = np.zeros(6, dtype=np.uint8)
         self._geomgroup[C.RADAR_GEOM_GROUP] = 1
         self._geomid = {n: np.zeros(len(f.tangents), dtype=np.int32) for n, f in self.fans.items()}
-        self._dist = {n: np.zeros(len(f.tangents)) for n, f in self.fans.items()}
         self._ray_geom = np.zeros(1, dtype=np.int32)
         # each fan's origin and ray directions in its body's (the front frame's) plane
         self._plane: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -193,7 +192,7 @@ class Radar:
             mujoco.mju_quat2Mat(rot, model.cam_quat[cid])
             dirs = fan.dirs_cam @ rot.reshape(3, 3).T
             self._plane[name] = (np.array(model.cam_pos[cid][:2]), dirs[:, :2])
-        # per fan, what a cast needs, looked up once: its camera, ray count and cutoff, the
+        # per fan, what a cast needs, looked up once: its camera, ray directions, cutoff, the
         # heights of its layers and a distance buffer for each, and for the reading the
         # factor from a ray's length to its depth along the axis
         self._casts = []
