@@ -103,7 +103,7 @@ def _seeds_study(
         lambda tmp: study.write_report(
             results,
             tmp,
-            runtime=time.perf_counter() - t0,
+            started=t0,
             command=_command(which, quick, ray_address, seeds, default_seeds),
             where=where,
             quick=quick,

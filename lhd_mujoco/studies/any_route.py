@@ -18,6 +18,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import json
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -186,7 +187,7 @@ def demonstrations_line(cfg: ExperimentCfg) -> str:
 def write_report(
     results: list[dict[str, Any]],
     out: Path,
-    runtime: float,
+    started: float,
     command: str,
     where: str,
     quick: bool,
@@ -194,7 +195,9 @@ def write_report(
     jobs: int = 1,
 ) -> Path:
     """``out/any_route.md``, ``out/any_route.json`` and ``out/figures/any_route.png`` from
-    the finished runs ``results``, their greedy drives on ``jobs`` processes."""
+    the finished runs ``results``, their greedy drives on ``jobs`` processes. ``started``:
+    ``time.perf_counter()`` when the invocation began (the report states how long it took,
+    its drives included)."""
     cfg = Run(Path(results[0]["root"])).experiment()  # the runs' config, as they trained
 
     def not_trained(folder: str) -> list:
@@ -259,7 +262,8 @@ def write_report(
             f"{episodes} episodes each on {per_seed[0]['trained_routes']} routes",
             where,
             sum(s["wall_s"] for s in per_seed),
-            runtime,
+            time.perf_counter() - started,
+            reused=sum(bool(r.get("cached")) for r in results),
         )
     )
     md.append(

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -88,7 +89,7 @@ def greedy(root: str | Path) -> dict[str, Any]:
 def write_report(
     results: list[dict[str, Any]],
     out: Path,
-    runtime: float,
+    started: float,
     command: str,
     where: str,
     quick: bool,
@@ -97,7 +98,8 @@ def write_report(
 ) -> Path:
     """``out/network_dispatch.md``, ``out/network_dispatch.json`` and
     ``out/figures/network_dispatch.png`` from the finished runs ``results``, their greedy
-    episodes on ``jobs`` processes."""
+    episodes on ``jobs`` processes. ``started``: ``time.perf_counter()`` when the
+    invocation began (the report states how long it took, its drives included)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -124,7 +126,8 @@ def write_report(
             f"{episodes} episodes each",
             where,
             sum(s["wall_s"] for s in per_seed),
-            runtime,
+            time.perf_counter() - started,
+            reused=sum(bool(r.get("cached")) for r in results),
         )
     )
     md.append(
