@@ -172,7 +172,7 @@ def test_routes_study_quick_mode_writes_its_report(tmp_path) -> None:
     """``lhd experiment routes --quick``: one seed of a few episodes of ``tcb_dqn_any_route``,
     judged greedily on every mine-map route it did not train on and beside the scripted
     agent on the same routes; its report, figure and JSON written aside and moved into
-    place (slow: about 5 minutes, the mine map's routes)."""
+    place (slow: about 25 minutes on 2 cores, the 9 drives compiling the mine map's tiles)."""
     import json
 
     from lhd_mujoco.cli.experiment import routes_main
