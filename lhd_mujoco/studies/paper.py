@@ -199,48 +199,6 @@ def execute(spec: RunSpec, runs_dir: str) -> dict[str, Any]:
     }
 
 
-def run_all(
-    specs: list[RunSpec],
-    runs_dir: Path,
-    jobs: int,
-    ray_address: str | None,
-    log: Callable[[str], None] = print,
-) -> list[dict[str, Any]]:
-    """Every run, on local processes or on Ray; the order of ``specs`` is kept."""
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    out: list[dict[str, Any]] = [{}] * len(specs)
-    finished = 0
-
-    def done(i: int, result: dict[str, Any]) -> None:
-        nonlocal finished
-        out[i], finished = result, finished + 1
-        took = "cached" if result["cached"] else f"{result['seconds']:.0f} s"
-        if result.get("resumed"):
-            took += ", resumed"
-        log(f"  [{finished}/{len(specs)}] {result['name']} ({took})")
-
-    if ray_address:
-        import ray
-
-        ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
-        remote = ray.remote(num_cpus=1)(execute)
-        pending = {remote.remote(s, str(runs_dir)): i for i, s in enumerate(specs)}
-        while pending:
-            (ref,), _ = ray.wait(list(pending), num_returns=1)
-            done(pending.pop(ref), ray.get(ref))
-    elif jobs <= 1:
-        for i, s in enumerate(specs):
-            done(i, execute(s, str(runs_dir)))
-    else:
-        import multiprocessing as mp
-
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(execute, s, str(runs_dir)): i for i, s in enumerate(specs)}
-            for f in as_completed(futures):
-                done(futures[f], f.result())
-    return out
-
-
 def map_jobs(
     fn: Callable[..., Any],
     args: list[tuple],
@@ -270,6 +228,40 @@ def map_jobs(
         for f in as_completed(futures):
             done(futures[f], f.result())
     return results
+
+
+def run_all(
+    specs: list[RunSpec],
+    runs_dir: Path,
+    jobs: int,
+    ray_address: str | None,
+    log: Callable[[str], None] = print,
+) -> list[dict[str, Any]]:
+    """Every run, on local processes or on Ray; the order of ``specs`` is kept."""
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    out: list[dict[str, Any]] = [{}] * len(specs)
+    finished = 0
+
+    def done(i: int, result: dict[str, Any]) -> None:
+        nonlocal finished
+        out[i], finished = result, finished + 1
+        took = "cached" if result["cached"] else f"{result['seconds']:.0f} s"
+        if result.get("resumed"):
+            took += ", resumed"
+        log(f"  [{finished}/{len(specs)}] {result['name']} ({took})")
+
+    if ray_address:
+        import ray
+
+        ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
+        remote = ray.remote(num_cpus=1)(execute)
+        pending = {remote.remote(s, str(runs_dir)): i for i, s in enumerate(specs)}
+        while pending:
+            (ref,), _ = ray.wait(list(pending), num_returns=1)
+            done(pending.pop(ref), ray.get(ref))
+    else:
+        map_jobs(execute, [(s, str(runs_dir)) for s in specs], jobs, on_done=done)
+    return out
 
 
 # --- analysis --------------------------------------------------------------------------------
