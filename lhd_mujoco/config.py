@@ -525,6 +525,14 @@ class DQNCfg:
     demonstrations of ``demo_episodes``, if any, first), drawn and taught with DQfD's margin
     as ``demo_fraction`` says: once the agent has driven the route, the actions that drove it
     keep being taught while exploration and the values around them move. 0: none."""
+    explore_hold: float = 0.0
+    """Temporally-extended exploration (ez-greedy, Dabney et al. 2021): an exploratory action
+    is kept for n decisions, n drawn from a zeta distribution with this exponent (> 1; 2 in
+    the paper: P(n) ~ n ** -2, so 61 % of the draws keep it for 1 decision, 17 % for 4 or
+    more), so that random exploration can commit to a turn; 0: one decision (plain
+    epsilon-greedy, the paper's DQN)."""
+    explore_hold_max: int = 10
+    """Longest hold of an exploratory action [decisions] with ``explore_hold``."""
     grad_clip: float = 10.0
     """Largest gradient norm (0 = no clipping)."""
     scale_inputs: bool = True

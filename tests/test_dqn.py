@@ -11,6 +11,7 @@ import torch
 
 from lhd_mujoco.config import DQNCfg
 from lhd_mujoco.learning.dqn import PRIORITY_EPS, DQNAgent, ReplayMemory
+from lhd_mujoco.learning.workers import Explorer
 
 
 def filled(n: int) -> ReplayMemory:
@@ -193,3 +194,59 @@ def test_self_imitation_keeps_the_learners_episodes_at_the_goal_and_teaches_them
     assert scripted.demos is not None and scripted.demos.capacity == 60
     scripted.imitate(tuple(zip(*demonstrations(rng, 10), strict=True)))
     assert scripted.demos.size == 30
+
+
+def _plain_epsilon_greedy(rng: np.random.Generator, q: np.ndarray, epsilon: float) -> int:
+    """The paper's DQN's choice, written out: a coin, then a random or the greedy action."""
+    return int(rng.integers(len(q))) if rng.random() < epsilon else int(np.argmax(q))
+
+
+def test_plain_exploration_draws_as_epsilon_greedy_and_holds_nothing() -> None:
+    q = np.array([0.0, 2.0, 1.0, -1.0])
+    explorer = Explorer(DQNCfg(), np.random.default_rng(3))
+    reference = np.random.default_rng(3)
+    for epsilon in np.linspace(1.0, 0.05, 200):
+        assert explorer.choose(q, epsilon) == _plain_epsilon_greedy(reference, q, epsilon)
+    assert explorer.left == 0
+
+
+def test_extended_exploration_keeps_a_random_action_for_zeta_distributed_runs() -> None:
+    """ez-greedy at epsilon 1: every decision explores, so the choices fall into runs of one
+    action whose lengths are the zeta(2) draws (capped). Consecutive runs may pick the same
+    action, so the runs are read from the explorer's own record of each draw."""
+    cfg = DQNCfg(explore_hold=2.0, explore_hold_max=6)
+    explorer = Explorer(cfg, np.random.default_rng(0))
+    q = np.zeros(4)
+    lengths, choices = [], []
+    for _ in range(20000):
+        fresh = explorer.left == 0
+        choices.append(explorer.choose(q, 1.0))
+        if fresh:
+            lengths.append(explorer.left + 1)
+        else:
+            assert choices[-1] == choices[-2]  # held: the same action again
+    lengths = np.array(lengths)
+    assert lengths.max() == 6 and lengths.min() == 1
+    # zeta(2): P(1) = 6 / pi^2 = 0.608, P(2) = 0.152; P(>= 6) = 1 - sum_{n<6} = 0.120
+    p1 = 6 / np.pi**2
+    assert np.mean(lengths == 1) == pytest.approx(p1, abs=0.015)
+    assert np.mean(lengths == 2) == pytest.approx(p1 / 4, abs=0.015)
+    tail = 1 - p1 * sum(1 / n**2 for n in range(1, 6))
+    assert np.mean(lengths == 6) == pytest.approx(tail, abs=0.015)
+    # a new episode drops what is held; greedy choices (epsilon 0) then follow the Q-values
+    explorer.left, explorer.held = 3, 0
+    explorer.new_episode()
+    assert explorer.choose(np.array([0.0, 0.0, 5.0, 0.0]), 0.0) == 2
+
+
+def test_a_held_action_is_kept_even_where_the_greedy_action_differs() -> None:
+    explorer = Explorer(DQNCfg(explore_hold=1.5, explore_hold_max=10), np.random.default_rng(1))
+    q = np.array([0.0, 0.0, 0.0, 9.0])  # greedy: action 3
+    while True:  # explore until a draw that holds an action other than the greedy one
+        a = explorer.choose(q, 1.0)
+        if explorer.left and a != 3:
+            break
+        explorer.new_episode()
+    held = [explorer.choose(q, 0.0) for _ in range(explorer.left)]
+    assert held == [a] * len(held)
+    assert explorer.choose(q, 0.0) == 3  # the hold over, greedy again

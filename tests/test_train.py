@@ -343,6 +343,8 @@ def test_dqfd_keeps_the_scripted_episodes_that_reach_the_goal(tmp_path) -> None:
         (["dqn.self_imitation=100"], "self_imitation needs dqn.demo_fraction"),
         (["dqn.self_imitation=-1", "dqn.demo_fraction=0.25"], "must be >= 0"),
         (["demo_episodes=2", "dqn.demo_fraction=0.25", "dqn.priority=0.6"], "do not go together"),
+        (["dqn.explore_hold=1"], "explore_hold must be 0"),
+        (["dqn.explore_hold=2", "dqn.explore_hold_max=0"], "explore_hold_max >= 1"),
     ):
         with pytest.raises(ValueError, match=message):
             train(load_experiment("tcb_dqn_procedural", [*route, *extra]), tmp_path / "x")
@@ -364,3 +366,19 @@ def test_self_imitation_keeps_the_training_episodes_that_reach_the_goal(tmp_path
     last = torch.load(sorted(a.checkpoints.glob("*.pt"))[-1])
     assert last["agent"]["demos"]["size"] == sum(int(r["agent_steps"]) for r in goals)
     assert rows_without_time(train(cfg, tmp_path / "b", progress=False)) == rows_without_time(a)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_extended_exploration_trains_deterministically(tmp_path, workers) -> None:
+    """``dqn.explore_hold`` (ez-greedy): the same seed and worker count give the same curve,
+    and the holds change what the agent does (the run is not the plain epsilon-greedy one)."""
+    base = ["episodes=4", "dqn.learn_start=8", "dqn.batch_size=8", f"workers={workers}"]
+    held = [*base, "dqn.explore_hold=2", "dqn.explore_hold_max=8"]
+    a, b, plain = (
+        train(load_experiment("dqn_straight", over), tmp_path / name, progress=False, record="none")
+        for name, over in (("a", held), ("b", held), ("plain", base))
+    )
+    assert rows_without_time(a) == rows_without_time(b)
+    assert [log.actions for log in a.episode_logs()] != [
+        log.actions for log in plain.episode_logs()
+    ]

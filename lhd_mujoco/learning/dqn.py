@@ -14,7 +14,7 @@ import torch
 from torch import nn
 
 from lhd_mujoco.config import DQNCfg
-from lhd_mujoco.learning.workers import epsilon_at
+from lhd_mujoco.learning.workers import Explorer, epsilon_at
 
 
 class QNetwork(nn.Module):
@@ -115,6 +115,7 @@ class DQNAgent:
         self.cfg, self.n_actions = cfg, n_actions
         torch.manual_seed(seed)
         self.rng = np.random.default_rng(seed)
+        self.explorer = Explorer(cfg, self.rng)
         self.q = QNetwork(n_inputs, n_actions, cfg.hidden, scale if cfg.scale_inputs else None)
         self.target = QNetwork(n_inputs, n_actions, cfg.hidden, scale if cfg.scale_inputs else None)
         self.target.load_state_dict(self.q.state_dict())
@@ -153,12 +154,11 @@ class DQNAgent:
     def act(self, state: np.ndarray, greedy: bool = False) -> tuple[int, np.ndarray]:
         """An action (epsilon-greedy unless ``greedy``) and the Q-values of ``state``."""
         q = self.q_values(state)
-        if not greedy:
-            explore = self.rng.random() < self.epsilon
-            self.decisions += 1
-            if explore:
-                return int(self.rng.integers(self.n_actions)), q
-        return int(np.argmax(q)), q
+        if greedy:
+            return int(np.argmax(q)), q
+        action = self.explorer.choose(q, self.epsilon)
+        self.decisions += 1
+        return action, q
 
     def store_demonstrations(self, transitions: list[tuple]) -> None:
         """(s, a, r, s', done, k) transitions of a scripted driver. With

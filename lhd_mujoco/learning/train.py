@@ -104,6 +104,7 @@ def run_episode(
         def on_step(e, record, q) -> None:
             recorder.log_step(e, record, episode, q, names)
 
+    agent.explorer.new_episode()
     ep = rollout(
         env,
         lambda obs: agent.act(obs, greedy=greedy),
@@ -257,6 +258,14 @@ def train(
         raise ValueError(f"{cfg.name}: dqn.demo_fraction and dqn.priority do not go together")
     if not 0 <= cfg.dqn.demo_fraction < 1:
         raise ValueError(f"{cfg.name}: dqn.demo_fraction must be in [0, 1)")
+    if cfg.dqn.explore_hold != 0 and not (
+        cfg.dqn.explore_hold > 1 and cfg.dqn.explore_hold_max >= 1
+    ):
+        raise ValueError(
+            f"{cfg.name}: dqn.explore_hold must be 0 (plain epsilon-greedy) or a zeta exponent "
+            f"> 1 with dqn.explore_hold_max >= 1, not {cfg.dqn.explore_hold} and "
+            f"{cfg.dqn.explore_hold_max}"
+        )
     # the lock is held to the end: a second trainer on this folder is refused; ``procs`` holds
     # the worker processes, if any
     with run.lock(), contextlib.ExitStack() as procs:

@@ -81,6 +81,35 @@ def epsilon_at(cfg: DQNCfg, decisions: int) -> float:
     return cfg.epsilon_start + frac * (cfg.epsilon_end - cfg.epsilon_start)
 
 
+class Explorer:
+    """Epsilon-greedy choice of an action from its Q-values, plain or temporally extended
+    (``DQNCfg.explore_hold``: an exploratory action is kept for a drawn number of decisions).
+    One per acting agent; :meth:`new_episode` ends a kept action at an episode's start."""
+
+    def __init__(self, cfg: DQNCfg, rng: np.random.Generator) -> None:
+        self.cfg, self.rng = cfg, rng
+        self.held, self.left = 0, 0
+
+    def new_episode(self) -> None:
+        self.left = 0
+
+    def choose(self, q: np.ndarray, epsilon: float) -> int:
+        """The action for Q-values ``q`` at exploration rate ``epsilon``. Plain: random with
+        probability ``epsilon``, else the greedy one. Extended (ez-greedy, Dabney et al. 2021):
+        while an exploratory action is kept it is chosen again without a draw; a new one is
+        kept for n decisions, n ~ zeta(``explore_hold``) up to ``explore_hold_max``."""
+        if self.left > 0:
+            self.left -= 1
+            return self.held
+        if self.rng.random() >= epsilon:
+            return int(np.argmax(q))
+        action = int(self.rng.integers(len(q)))
+        if self.cfg.explore_hold > 0:
+            n = min(int(self.rng.zipf(self.cfg.explore_hold)), self.cfg.explore_hold_max)
+            self.held, self.left = action, n - 1
+        return action
+
+
 def episode_row(
     ep: Episode, episode: int, epsilon: float, losses: list[float], qs: list[float]
 ) -> dict[str, Any]:
@@ -116,7 +145,7 @@ class Actor:
         self.w1, self.b1 = weights["hidden.weight"], weights["hidden.bias"]
         self.w2, self.b2 = weights["out.weight"], weights["out.bias"]
         self.cfg, self.decisions = cfg, decisions
-        self.rng = np.random.default_rng([EXPLORE_STREAM, seed, episode])
+        self.explorer = Explorer(cfg, np.random.default_rng([EXPLORE_STREAM, seed, episode]))
 
     def q_values(self, state: np.ndarray) -> np.ndarray:
         x = np.asarray(state, dtype=np.float32) * self.inv_scale
@@ -124,11 +153,9 @@ class Actor:
 
     def __call__(self, state: np.ndarray) -> tuple[int, np.ndarray]:
         q = self.q_values(state)
-        explore = self.rng.random() < epsilon_at(self.cfg, self.decisions)
+        action = self.explorer.choose(q, epsilon_at(self.cfg, self.decisions))
         self.decisions += 1
-        if explore:
-            return int(self.rng.integers(len(q))), q
-        return int(np.argmax(q)), q
+        return action, q
 
 
 def worker_episode(
