@@ -5,6 +5,9 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The tests compile their tiles (tests/test_tiles.py saves them in a folder of its own): a run
+# does not fill the repository's cache, and no test passes on what an earlier run left there.
+os.environ.setdefault("LHD_TILE_CACHE_GB", "0")
 
 import mujoco
 import pytest

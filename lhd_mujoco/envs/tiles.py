@@ -14,14 +14,22 @@ the margin must exceed the hysteresis plus the machine's reach from its joint pl
 (checked), so the physics is the full model's (see tests/test_fast_model.py for how close).
 
 Tiles are compiled when first entered and kept (at most ``SimCfg.tile_cache`` of them, least
-recently used dropped).
+recently used dropped). A compiled tile is also saved to disk (:class:`TileDiskCache`, MuJoCo's
+binary model format, keyed by everything the compilation reads), so that the next environment
+on the same tunnel, machine and settings, in this process or another, loads it in about 1 % of
+the time a compilation takes (mine map: 16 ms against 1.2-1.8 s).
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
+import functools
 import hashlib
+import json
 import math
+import os
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -30,15 +38,25 @@ import numpy as np
 
 from lhd_mujoco import names as C
 from lhd_mujoco import paths
-from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg
+from lhd_mujoco.config import LhdCfg, RadarCfg, SimCfg, to_dict
 from lhd_mujoco.machine.lhd import lhd_spec
 from lhd_mujoco.machine.radar import fan_geometry
-from lhd_mujoco.machine.scene import PlanBox, TunnelSource, tunnel_spec
+from lhd_mujoco.machine.scene import (
+    PlanBox,
+    Pose,
+    TunnelSource,
+    move_machine,
+    root_placement,
+    tunnel_spec,
+)
 
 #: What moves from one tile's MjData into the next.
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 #: Slack on the machine's reach [m]: contact margins, the boom and bucket moving.
 REACH_PAD = 0.5
+#: The environment variable that bounds the disk the saved tiles take [GiB] (0: none saved).
+DISK_CACHE_ENV = "LHD_TILE_CACHE_GB"
+DISK_CACHE_GB = 4.0
 
 
 def wall_boxes(tunnel: TunnelSource) -> tuple[list[str], np.ndarray]:
@@ -119,6 +137,148 @@ def auto_margin(lhd: LhdCfg, hysteresis: float) -> float:
     return math.ceil((lhd_reach(lhd) + REACH_PAD + hysteresis) * 10.0 + 1e-9) / 10.0
 
 
+@functools.cache
+def code_fingerprint() -> str:
+    """A hash of what turns a tunnel and configs into a compiled model besides them: MuJoCo's
+    version, this package's Python source and the hand-written MJCF and meshes in
+    ``assets/`` (any change to them makes every saved tile stale)."""
+    h = hashlib.sha256(mujoco.__version__.encode())
+    files = [*sorted(paths.PACKAGE_DIR.rglob("*.py")), *sorted(paths.ASSETS_DIR.rglob("*"))]
+    for f in files:
+        if f.is_file():
+            h.update(str(f.relative_to(paths.REPO_DIR)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def tunnel_fingerprint(tunnel: TunnelSource) -> str | None:
+    """A hash of an imported tunnel's ``tunnel.xml`` and ``manifest.json`` (the import writes
+    both, its hulls and floor with them); None for a tunnel that is not a file."""
+    if not isinstance(tunnel, str | Path):
+        return None
+    xml = Path(tunnel)
+    xml = xml / "tunnel.xml" if xml.is_dir() else xml
+    h = hashlib.sha256(xml.read_bytes())
+    manifest = xml.parent / "manifest.json"
+    if manifest.is_file():
+        h.update(manifest.read_bytes())
+    return h.hexdigest()
+
+
+class TileDiskCache:
+    """Compiled tiles saved as MJB files in ``folder``, named by a hash of ``fingerprint`` (the
+    tunnel and the configs the environment compiles with, :meth:`for_scene`) and the tile's
+    walls and radar box. The machine's pose is not in the name: a loaded tile is moved to
+    ``placement`` (:func:`~lhd_mujoco.machine.scene.move_machine`), which gives the model a
+    compilation at that pose gives, array for array (tests/test_tiles.py), so every route's
+    environment in a tunnel shares the tiles. Files are written to a temporary name and
+    renamed into place, so processes can share the folder; the least recently used are
+    deleted when the folder holds more than ``limit_bytes``. A file that does not load is
+    compiled again."""
+
+    def __init__(
+        self,
+        folder: Path,
+        fingerprint: str,
+        limit_bytes: int,
+        placement: tuple[np.ndarray, np.ndarray],
+    ) -> None:
+        self.folder, self.fingerprint, self.limit = Path(folder), fingerprint, int(limit_bytes)
+        self.placement = placement
+        self.loads = 0
+        self.stores = 0
+        self._warned = False
+
+    @classmethod
+    def for_scene(
+        cls,
+        tunnel: TunnelSource,
+        pose: Pose,
+        lhd: LhdCfg,
+        radar: RadarCfg,
+        sim: SimCfg,
+        folder: Path | None = None,
+        limit_gb: float | None = None,
+    ) -> TileDiskCache | None:
+        """The cache for tiles of ``tunnel`` compiled by ``build_scene(tunnel, pose, lhd,
+        radar, sim, walls, box)``, under ``paths.CACHE_DIR / "tiles"`` and at most
+        ``LHD_TILE_CACHE_GB`` (4) GiB unless given; None where the tunnel is not a file or
+        the bound is 0."""
+        tunnel_hash = tunnel_fingerprint(tunnel)
+        if limit_gb is None:
+            raw = os.environ.get(DISK_CACHE_ENV, str(DISK_CACHE_GB))
+            try:
+                limit_gb = float(raw)
+            except ValueError:
+                raise ValueError(f"{DISK_CACHE_ENV}={raw!r}: not a number of GiB") from None
+        if tunnel_hash is None or limit_gb <= 0:
+            return None
+        key = json.dumps(
+            [code_fingerprint(), tunnel_hash, to_dict(lhd), to_dict(radar), to_dict(sim)],
+            sort_keys=True,
+            default=str,
+        )
+        return cls(
+            folder if folder is not None else paths.CACHE_DIR / "tiles",
+            hashlib.sha256(key.encode()).hexdigest(),
+            round(limit_gb * 2**30),
+            root_placement(pose, lhd),
+        )
+
+    def path(self, walls: list[str], box: PlanBox | None) -> Path:
+        h = hashlib.sha256(self.fingerprint.encode())
+        h.update(json.dumps([walls, None if box is None else list(map(float, box))]).encode())
+        return self.folder / f"{h.hexdigest()[:32]}.mjb"
+
+    def load(self, walls: list[str], box: PlanBox | None) -> mujoco.MjModel | None:
+        """The saved tile of these walls and radar box, or None (not saved, or unreadable)."""
+        path = self.path(walls, box)
+        if not path.is_file():
+            return None
+        try:
+            model = mujoco.MjModel.from_binary_path(str(path))
+        except ValueError:  # damaged or truncated (MuJoCo says why): compiled and saved again
+            path.unlink(missing_ok=True)
+            return None
+        with contextlib.suppress(FileNotFoundError):
+            os.utime(path)  # its age is its last use (least recently used deleted first)
+        move_machine(model, self.placement)
+        self.loads += 1
+        return model
+
+    def store(self, walls: list[str], box: PlanBox | None, model: mujoco.MjModel) -> None:
+        """Save a freshly compiled tile, then keep the folder within its bound. A write that
+        fails (a full disk, a read-only folder) is warned of once and the run goes on."""
+        path = self.path(walls, box)
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp")
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            mujoco.mj_saveModel(model, str(tmp), None)
+            tmp.replace(path)
+        except (OSError, ValueError, RuntimeError) as e:
+            tmp.unlink(missing_ok=True)
+            if not self._warned:
+                warnings.warn(f"{self.folder}: compiled tiles are not saved ({e})", stacklevel=2)
+                self._warned = True
+            return
+        self.stores += 1
+        self.prune()
+
+    def prune(self) -> None:
+        """Delete the least recently used tiles while the folder holds more than the bound."""
+        files = []
+        for f in self.folder.glob("*.mjb"):
+            with contextlib.suppress(FileNotFoundError):
+                st = f.stat()
+                files.append((st.st_mtime_ns, st.st_size, f))
+        total = sum(size for _, size, _ in files)
+        for _, size, f in sorted(files, key=lambda t: t[0]):
+            if total <= self.limit:
+                break
+            f.unlink(missing_ok=True)
+            total -= size
+
+
 class TileSet:
     """The tiles of one tunnel: which hulls each holds, their compiled models and data."""
 
@@ -128,10 +288,13 @@ class TileSet:
         sim: SimCfg,
         compile_tile: Callable[[list[str], PlanBox | None], mujoco.MjModel],
         radar_reach: float | None = None,
+        disk: TileDiskCache | None = None,
     ) -> None:
         """``compile_tile(walls, radar_box)`` compiles a tile with those wall geoms and the
         radar surface cropped to that plan box (:meth:`radar_box`; None: not cropped, where
-        ``radar_reach`` is None)."""
+        ``radar_reach`` is None). ``disk``: where compiled tiles are saved and loaded from
+        (its fingerprint must cover everything ``compile_tile`` reads besides its
+        arguments)."""
         self.size = float(sim.tile_size)
         self.margin = float(sim.tile_margin)
         self.hysteresis = float(sim.tile_hysteresis)
@@ -145,7 +308,10 @@ class TileSet:
         self.radar_reach = radar_reach
         self._cache: collections.OrderedDict[tuple[int, int], tuple] = collections.OrderedDict()
         self.capacity = max(1, int(sim.tile_cache))
+        self.disk = disk
         self.switches = 0
+        #: Tiles compiled by this set (the others came from memory or ``disk``).
+        self.compilations = 0
 
     def key(self, xy: np.ndarray) -> tuple[int, int]:
         return (math.floor(xy[0] / self.size), math.floor(xy[1] / self.size))
@@ -205,7 +371,13 @@ class TileSet:
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key]
-        model = self._compile(self.walls(key), self.radar_box(key))
+        walls, box = self.walls(key), self.radar_box(key)
+        model = self.disk.load(walls, box) if self.disk is not None else None
+        if model is None:
+            model = self._compile(walls, box)
+            self.compilations += 1
+            if self.disk is not None:
+                self.disk.store(walls, box, model)
         entry = (model, mujoco.MjData(model))
         self._cache[key] = entry
         while len(self._cache) > self.capacity:

@@ -41,7 +41,14 @@ from lhd_mujoco.control.wall_follow import check_config as check_follower
 from lhd_mujoco.envs.rewards import TERMS, StepFacts, goal_reached, mid_reached, reward_terms
 from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, route_configs, scenario_config
 from lhd_mujoco.envs.tasks import TASKS, Task
-from lhd_mujoco.envs.tiles import TileSet, auto_margin, machine_reach, move_state, radar_reach
+from lhd_mujoco.envs.tiles import (
+    TileDiskCache,
+    TileSet,
+    auto_margin,
+    machine_reach,
+    move_state,
+    radar_reach,
+)
 from lhd_mujoco.machine.drive import Drive
 from lhd_mujoco.machine.floor_cull import FloorCull
 from lhd_mujoco.machine.lhd import LhdHandles, reset_actuator_state
@@ -146,6 +153,7 @@ class LhdTunnelEnv(gym.Env):
                     tunnel, pose, cfg.lhd, cfg.radar, cfg.sim, walls, box
                 ),
                 radar_reach(cfg.lhd, cfg.radar),
+                TileDiskCache.for_scene(tunnel, pose, cfg.lhd, cfg.radar, cfg.sim),
             )
             self._tile_key = self.tiles.key((pose.x, pose.y))
             self.model, self.data = self.tiles.tile(self._tile_key)

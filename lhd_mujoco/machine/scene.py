@@ -109,10 +109,52 @@ def scene_spec(
         if sim.tyre_planes:
             add_tyre_planes(spec, tspec)
     spec.attach(tspec, frame=frame, prefix=TUNNEL_NAMESPACE)
+    place_root(spec, pose, lhd)
+    return spec
+
+
+def place_root(spec: mujoco.MjSpec, pose: Pose, lhd: LhdCfg) -> None:
+    """Stand the machine of ``spec`` at ``pose``: its root body (the rear frame, on the free
+    joint) with its wheels on a floor at ``pose.z``."""
     root = spec.body(C.REAR_FRAME)
     root.pos = [pose.x, pose.y, pose.z + lhd.wheel_radius]
     root.quat = [math.cos(pose.yaw / 2), 0.0, 0.0, math.sin(pose.yaw / 2)]
-    return spec
+
+
+def root_placement(pose: Pose, lhd: LhdCfg | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The root body's position and unit quaternion as MuJoCo's compiler makes them of
+    ``pose`` (the machine compiled alone: milliseconds), for :func:`move_machine`."""
+    lhd = lhd or LhdCfg()
+    spec = lhd_spec(lhd)
+    place_root(spec, pose, lhd)
+    model = spec.compile()
+    root = model.body(C.REAR_FRAME).id
+    return model.body_pos[root].copy(), model.body_quat[root].copy()
+
+
+def move_machine(model: mujoco.MjModel, placement: tuple[np.ndarray, np.ndarray]) -> None:
+    """Make ``model`` the model compiled with the machine at another pose, array for array
+    (tests/test_tiles.py): the root body's position and quaternion (``root_placement``), its
+    free joint's reference and spring positions, and the constants MuJoCo derives at the
+    reference configuration (``mj_setConst``: the inverse weights the constraint solver
+    regularises with, the actuator and tendon lengths, the cameras' reference frames; and the
+    spring lengths the compiler took from the tendons' lengths there, which differ in the
+    last bit from pose to pose). The
+    bounding-volume hierarchy is kept: the machine's is in its bodies' frames, the tunnel's
+    may be this project's tighter one (``SimCfg.tight_bvh``), which ``mj_setConst``
+    rebuilds."""
+    pos, quat = placement
+    root = model.body(C.REAR_FRAME).id
+    adr = int(model.jnt_qposadr[model.body_jntadr[root]])
+    bvh = model.bvh_aabb.copy()
+    # tendons whose spring length the compiler took from their reference length
+    auto = (model.tendon_lengthspring == model.tendon_length0[:, None]).all(axis=1)
+    model.body_pos[root], model.body_quat[root] = pos, quat
+    for q in (model.qpos0, model.qpos_spring):
+        q[adr : adr + 3], q[adr + 3 : adr + 7] = pos, quat
+    mujoco.mj_setConst(model, mujoco.MjData(model))
+    model.bvh_aabb[:] = bvh
+    model.tendon_lengthspring[auto] = model.tendon_length0[auto, None]
 
 
 def _floor_pieces(spec: mujoco.MjSpec, tspec: mujoco.MjSpec, piece: float) -> bool:
