@@ -150,6 +150,10 @@ def test_environments_on_saved_tiles_compile_none_and_drive_the_same(tmp_path, m
     warm = make(scenario=elsewhere)
     np.testing.assert_array_equal(drive(warm), c)
     assert warm.tiles.disk.loads >= 1
+    # closing drops the compiled tiles (not only when the garbage collector gets to them)
+    assert len(warm.tiles.compiled()) >= 2
+    warm.close()
+    assert warm.tiles.compiled() == []
 
 
 def test_a_bad_bound_is_refused(intersection, monkeypatch):

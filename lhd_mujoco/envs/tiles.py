@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import ctypes
 import functools
 import hashlib
 import json
@@ -362,6 +363,12 @@ class TileSet:
         for other in [k for k in self._cache if k != key]:
             del self._cache[other]
 
+    def release(self) -> None:
+        """Drop every cached tile (the environment is closed) and give the freed memory back
+        to the operating system (:func:`return_freed_memory`)."""
+        self._cache.clear()
+        return_freed_memory()
+
     def compiled(self) -> list[mujoco.MjModel]:
         """The tiles' models compiled so far and still cached."""
         return [model for model, _ in self._cache.values()]
@@ -383,6 +390,18 @@ class TileSet:
         while len(self._cache) > self.capacity:
             self._cache.popitem(last=False)
         return entry
+
+
+def return_freed_memory() -> None:
+    """Give the C heap's free memory back to the operating system (glibc's ``malloc_trim``;
+    elsewhere nothing). A tile's model is one block of about 13 MB; once one is freed, glibc
+    serves the next from its heap instead of a mapping of its own, and a heap it cannot
+    shrink from the top keeps the pages: an evaluation that built its routes' environments
+    left 1.3 GB resident after they were freed, 0.37 GB with this."""
+    try:
+        ctypes.CDLL(None).malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc
+        pass
 
 
 def move_state(

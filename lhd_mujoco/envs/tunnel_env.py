@@ -533,6 +533,9 @@ class LhdTunnelEnv(gym.Env):
             time.sleep(sim_seconds / self.realtime)
 
     def close(self) -> None:
+        """Release the renderer, the viewer and the compiled tiles but the current one."""
+        if self.tiles is not None:
+            self.tiles.release()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -4,6 +4,7 @@ to goal, path length and articulation reversals."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from pathlib import Path
@@ -202,7 +203,9 @@ def evaluate(
 
     rows = []
     target = out / "eval.rrd" if record else None
-    with recording(target, f"{cfg.name}-eval") as rec:
+    # closed at the end: the environments' tiles go now, not when a garbage collection finds
+    # their reference cycles (a process running drive after drive grew to 9.8 GB without)
+    with contextlib.closing(env), recording(target, f"{cfg.name}-eval") as rec:
         for i in tqdm(range(episodes), disable=not progress, desc="eval", unit="ep"):
             seed = EVAL_SEED + i
             lhd = for_episode(env, seed)
