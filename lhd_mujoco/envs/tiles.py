@@ -57,7 +57,14 @@ STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 REACH_PAD = 0.5
 #: The environment variable that bounds the disk the saved tiles take [GiB] (0: none saved).
 DISK_CACHE_ENV = "LHD_TILE_CACHE_GB"
+#: Its default [GiB]: the routes report's mine-map tiles of one machine class take 3.2.
 DISK_CACHE_GB = 4.0
+
+
+def _tunnel_xml(tunnel: str | Path) -> Path:
+    """An imported tunnel's MJCF: the file, or ``tunnel.xml`` in the folder."""
+    path = Path(tunnel)
+    return path / "tunnel.xml" if path.is_dir() else path
 
 
 def wall_boxes(tunnel: TunnelSource) -> tuple[list[str], np.ndarray]:
@@ -65,9 +72,7 @@ def wall_boxes(tunnel: TunnelSource) -> tuple[list[str], np.ndarray]:
     xmin, ymin, xmax, ymax), cached by the tunnel MJCF's content hash for imported tunnels."""
     cache = None
     if isinstance(tunnel, str | Path):
-        xml = Path(tunnel)
-        xml = xml / "tunnel.xml" if xml.is_dir() else xml
-        key = hashlib.sha256(xml.read_bytes()).hexdigest()[:20]
+        key = hashlib.sha256(_tunnel_xml(tunnel).read_bytes()).hexdigest()[:20]
         cache = paths.CACHE_DIR / "tiles" / f"{key}.npz"
         if cache.is_file():
             z = np.load(cache)
@@ -157,8 +162,7 @@ def tunnel_fingerprint(tunnel: TunnelSource) -> str | None:
     both, its hulls and floor with them); None for a tunnel that is not a file."""
     if not isinstance(tunnel, str | Path):
         return None
-    xml = Path(tunnel)
-    xml = xml / "tunnel.xml" if xml.is_dir() else xml
+    xml = _tunnel_xml(tunnel)
     h = hashlib.sha256(xml.read_bytes())
     manifest = xml.parent / "manifest.json"
     if manifest.is_file():

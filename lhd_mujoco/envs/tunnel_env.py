@@ -533,7 +533,8 @@ class LhdTunnelEnv(gym.Env):
             time.sleep(sim_seconds / self.realtime)
 
     def close(self) -> None:
-        """Release the renderer, the viewer and the compiled tiles but the current one."""
+        """Release the renderer, the viewer and the cached tiles (``model`` and ``data`` stay
+        the current tile's)."""
         if self.tiles is not None:
             self.tiles.release()
         if self._renderer is not None:
