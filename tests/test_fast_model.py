@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from lhd_mujoco import names as C
+from lhd_mujoco.envs.scenario import scan_path, scenario_config
 from lhd_mujoco.envs.tiles import machine_reach
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
+from lhd_mujoco.machine.presets import machine as preset
 
 #: Largest difference of any qpos entry between the full and the tiled model along the route.
 QPOS_TOL = 0.05
@@ -361,3 +363,44 @@ def test_imported_floor_is_a_static_body_of_its_own(envs):
         on_floor = under and under <= {floor} | planes
         assert on_floor, "the tyres stand on the floor"
         assert not env.contacts.crashed(d)
+
+
+def _scan_present(name: str) -> bool:
+    return scan_path(scenario_config(name).tunnel.partition(":")[2]).is_file()
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.skipif(not _scan_present(n), reason=f"{n}: no scan"))
+        for n in ("jinchuan_drift", "jinchuan_mine")
+    ],
+)
+def test_real_scan_same_route_same_physics(name):
+    """The given real drift (7,800 geoms, the follower touching the walls in most decisions)
+    and the mine map (25,500): the 3-t class driven by the real-scan follower along the bundled
+    route in the full model and in the tiled one (a twentieth to a thirtieth of the geoms)
+    crosses tiles on the same trajectory with the same crash steps."""
+    envs = {
+        tiles: LhdTunnelEnv(
+            scenario=name,
+            lhd=preset("lhd_3t"),
+            follower_action=True,
+            follower={"steering": "centre"},
+            radar={"front_rays": 33, "front_layers": (0.2, 0.45, 0.9)},
+            terminate_on_crash=False,
+            sim={"tiles": tiles},
+        )
+        for tiles in (False, True)
+    }
+    full, full_crash = drive(envs[False])
+    fast, fast_crash = drive(envs[True])
+    assert envs[True].model.ngeom < envs[False].model.ngeom / 10
+    assert envs[True].tiles.switches > 0
+    assert len(full) == len(fast) == STEPS
+    assert np.linalg.norm(full[-1, :2] - full[0, :2]) > 10.0  # it drove on
+    assert full_crash == fast_crash
+    assert np.abs(full[:, :2] - fast[:, :2]).max() < XY_TOL
+    assert np.abs(full - fast).max() < QPOS_TOL
+    for env in envs.values():
+        env.close()
