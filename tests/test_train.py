@@ -382,3 +382,52 @@ def test_extended_exploration_trains_deterministically(tmp_path, workers) -> Non
     assert [log.actions for log in a.episode_logs()] != [
         log.actions for log in plain.episode_logs()
     ]
+
+
+def test_evaluate_runs_together_decides_by_their_mean_q(finished: Run, tmp_path) -> None:
+    """``lhd eval RUN --with OTHER``: the runs' Q-networks decide together (the greedy action
+    of their mean Q-values), written to ``eval_..._with_<other>/``; a run of other states or
+    actions is refused."""
+    from lhd_mujoco.learning.evaluate import mean_q
+
+    other = train(
+        load_experiment("tcb_dqn_procedural", [*QUICK, "seed=1"]), tmp_path / "b", progress=False
+    )
+    q_a, _ = load_policy(finished.policy)
+    q_b, _ = load_policy(other.policy)
+    obs = np.random.default_rng(0).normal(size=(5, q_a.hidden.in_features)).astype(np.float32)
+    with torch.no_grad():  # one state at a time, as the greedy policy asks
+        a, b = ([net(torch.as_tensor(o)[None])[0].numpy() for o in obs] for net in (q_a, q_b))
+    assert not np.allclose(a, b)  # two seeds, two networks
+    for i, o in enumerate(obs):
+        np.testing.assert_allclose(mean_q([q_a, q_b], o), (a[i] + b[i]) / 2, rtol=1e-6)
+        np.testing.assert_array_equal(mean_q([q_a], o), a[i])
+    alone = evaluate(finished.root, episodes=2, record=False, progress=False)
+    twice = evaluate(
+        finished.root, episodes=2, record=False, progress=False, with_runs=(finished.root,)
+    )
+    assert twice.folder == finished.root / "eval_with_a"
+    assert [e["actions"] for e in twice.episodes] == [e["actions"] for e in alone.episodes]
+    both = evaluate(
+        finished.root, episodes=2, record=False, progress=False, with_runs=(other.root,)
+    )
+    assert both.folder == finished.root / "eval_with_b" and (both.folder / "eval.json").is_file()
+    assert (
+        lhd(
+            [
+                "eval",
+                str(finished.root),
+                "--episodes",
+                "1",
+                "--no-record",
+                "--with",
+                str(other.root),
+            ]
+        )
+        == 0
+    )
+    pure = train(load_experiment("dqn_straight", [*QUICK]), tmp_path / "pure", progress=False)
+    with pytest.raises(ValueError, match="differ from the evaluated run"):
+        evaluate(finished.root, episodes=1, record=False, progress=False, with_runs=(pure.root,))
+    with pytest.raises(FileNotFoundError, match=r"no policy\.pt"):
+        evaluate(finished.root, episodes=1, record=False, progress=False, with_runs=(tmp_path,))

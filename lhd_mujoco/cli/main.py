@@ -130,6 +130,7 @@ def _eval(args: argparse.Namespace) -> int:
             machine=args.machine,
             unseen=args.unseen,
             env_overrides=tuple(args.overrides),
+            with_runs=tuple(Path(r) for r in args.with_runs),
         )
     except (ValueError, FileNotFoundError) as e:
         return _fail("eval", str(e))
@@ -305,6 +306,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--episodes", type=int, default=None, help="default 10 (1 per route of a folder)"
     )
     ev.add_argument("--no-record", action="store_true", help="no eval.rrd recording")
+    ev.add_argument(
+        "--with",
+        dest="with_runs",
+        action="append",
+        default=[],
+        metavar="RUN",
+        help="another finished run of the same states and actions (repeatable): the runs' "
+        "Q-networks decide together, the greedy action of their mean Q-values",
+    )
     ev.add_argument(
         "--scenario",
         help="run the policy on another scenario (a bundled name or a TOML file) or a folder of "

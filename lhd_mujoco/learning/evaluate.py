@@ -136,6 +136,30 @@ class EvalReport:
         )
 
 
+@torch.no_grad()
+def mean_q(nets: list[torch.nn.Module], obs: np.ndarray) -> np.ndarray:
+    """The mean of ``nets``' Q-values of ``obs`` (one network: its own, to the bit)."""
+    x = torch.as_tensor(obs, dtype=torch.float32)[None]
+    if len(nets) == 1:
+        return nets[0](x)[0].numpy()
+    return torch.stack([net(x)[0] for net in nets]).mean(dim=0).numpy()
+
+
+def _member(root: Path, meta: dict[str, Any]) -> torch.nn.Module:
+    """The Q-network of the finished run ``root``, checked to take the states and give the
+    actions of the policy whose ``meta`` is given."""
+    run = Run(root)
+    if not run.policy.is_file():
+        raise FileNotFoundError(f"{run.root}: the run has no policy.pt yet (is it finished?)")
+    q, other = load_policy(run.policy)
+    for key in ("observation_names", "n_actions"):
+        if other[key] != meta[key]:
+            raise ValueError(
+                f"{run.policy}: {key} {other[key]} differ from the evaluated run's {meta[key]}"
+            )
+    return q
+
+
 def evaluate(
     root: Path,
     episodes: int | None = None,
@@ -145,6 +169,7 @@ def evaluate(
     machine: str | None = None,
     unseen: bool = False,
     env_overrides: tuple[str, ...] = (),
+    with_runs: tuple[Path, ...] = (),
 ) -> EvalReport:
     """Run the greedy policy of the run in ``root``; writes ``eval/`` there (``eval_<scenario>/``
     when ``scenario``, a bundled name, a TOML file or a folder of them (a route set:
@@ -153,7 +178,10 @@ def evaluate(
     ``episodes``: default 10 (1 per route of a folder). ``unseen``: of a folder, only the
     routes the run did not train on (``eval_<folder>_unseen/``). ``env_overrides``:
     ``key=value`` settings of the environment to evaluate under instead of the run's (its
-    ``env.`` keys without the prefix, e.g. ``start_noise=0``; the folder's name gets them)."""
+    ``env.`` keys without the prefix, e.g. ``start_noise=0``; the folder's name gets them).
+    ``with_runs``: other finished runs of the same states and actions (other seeds, say)
+    whose Q-networks decide together with this one's: the greedy action of their mean
+    Q-values, one policy (``..._with_<their folders>``)."""
     from tqdm import tqdm
 
     run = Run(root)
@@ -161,6 +189,7 @@ def evaluate(
     if not run.policy.is_file():
         raise FileNotFoundError(f"{run.root}: the run has no policy.pt yet (is it finished?)")
     q, meta = load_policy(run.policy)
+    nets = [q, *(_member(Path(other), meta) for other in with_runs)]
     env_cfg = cfg.env
     if env_overrides:
         tree = apply_overrides(to_dict(env_cfg), list(env_overrides))
@@ -187,6 +216,8 @@ def evaluate(
         out = out.with_name(f"{out.name}_{machine}")
     if env_overrides:
         out = out.with_name("_".join([out.name, *(o.replace(" ", "") for o in env_overrides)]))
+    if with_runs:
+        out = out.with_name("_".join([out.name, "with", *(Path(o).name for o in with_runs)]))
     env = make_env(env_cfg, cfg.algorithm)
     lhd = inner(env)
     names = action_names(env)
@@ -197,8 +228,7 @@ def evaluate(
         )
 
     def greedy(obs: np.ndarray) -> tuple[int, np.ndarray]:
-        with torch.no_grad():
-            qv = q(torch.as_tensor(obs)[None])[0].numpy()
+        qv = mean_q(nets, obs)
         return int(np.argmax(qv)), qv
 
     rows = []
