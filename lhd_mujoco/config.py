@@ -533,6 +533,12 @@ class DQNCfg:
     epsilon-greedy, the paper's DQN)."""
     explore_hold_max: int = 10
     """Longest hold of an exploratory action [decisions] with ``explore_hold``."""
+    n_step: int = 1
+    """Multi-step returns (Sutton 1988; as in Rainbow): a stored transition sums the rewards of
+    up to this many consecutive decisions of one episode, each discounted by ``gamma`` to the
+    power of the environment steps before it, and bootstraps from the state after the last, so
+    a reward reaches the decisions that led to it n times sooner. The episode's last decisions
+    sum what is left of it. 1: one-step TD (the paper's DQN)."""
     grad_clip: float = 10.0
     """Largest gradient norm (0 = no clipping)."""
     scale_inputs: bool = True

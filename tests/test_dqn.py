@@ -1,5 +1,6 @@
 """The DQN learner's replay memory: uniform and prioritised sampling, priorities after
-learning, DQfD's demonstration memory and large-margin loss, and checkpoints of them."""
+learning, DQfD's demonstration memory and large-margin loss, checkpoints of them, and
+multi-step returns."""
 
 from __future__ import annotations
 
@@ -250,3 +251,45 @@ def test_a_held_action_is_kept_even_where_the_greedy_action_differs() -> None:
     held = [explorer.choose(q, 0.0) for _ in range(explorer.left)]
     assert held == [a] * len(held)
     assert explorer.choose(q, 0.0) == 3  # the hold over, greedy again
+
+
+def n_step_memory(n_step: int, rewards: list[float], ks: list[int], terminated: bool):
+    """The memory after one episode of ``len(rewards)`` decisions (state i = [i, 0])."""
+    cfg = DQNCfg(memory=16, learn_start=10_000, gamma=0.5, n_step=n_step)
+    agent = DQNAgent(2, 2, cfg, seed=0, scale=None)
+    last = len(rewards) - 1
+    for i, (r, k) in enumerate(zip(rewards, ks, strict=True)):
+        s, s2 = np.array([i, 0.0]), np.array([i + 1, 0.0])
+        agent.observe(s, i % 2, r, s2, terminated and i == last, k)
+    held = agent.memory.size
+    agent.end_episode()
+    m = agent.memory
+    return held, m.s[: m.size, 0], m.a[: m.size], m.r[: m.size], m.s2[: m.size, 0], \
+        m.done[: m.size], m.k[: m.size]  # fmt: skip
+
+
+def test_n_step_transitions_sum_the_discounted_rewards_and_bootstrap_n_on() -> None:
+    rewards, ks = [1.0, 2.0, 4.0, 8.0, 16.0], [1, 2, 1, 1, 3]
+    held, s, a, r, s2, done, k = n_step_memory(3, rewards, ks, terminated=False)
+    assert held == 3  # decisions 0-2 complete their 3 steps within the episode
+    np.testing.assert_array_equal(s, [0, 1, 2, 3, 4])
+    np.testing.assert_array_equal(a, [0, 1, 0, 1, 0])
+    # each reward discounted by gamma ** (environment steps before it); gamma = 0.5
+    np.testing.assert_allclose(r, [1 + 0.5 * 2 + 0.125 * 4, 2 + 0.25 * 4 + 0.125 * 8,
+                                   4 + 0.5 * 8 + 0.25 * 16, 8 + 0.5 * 16, 16])  # fmt: skip
+    np.testing.assert_array_equal(s2, [3, 4, 5, 5, 5])  # truncated: the tail bootstraps
+    np.testing.assert_array_equal(k, [4, 4, 5, 4, 3])
+    assert not done.any()
+    # terminated: the tail's transitions end the episode and do not bootstrap
+    held, *_, done, _ = n_step_memory(3, rewards, ks, terminated=True)
+    assert held == 5
+    np.testing.assert_array_equal(done, [0, 0, 1, 1, 1])
+
+
+def test_one_step_is_the_plain_transition() -> None:
+    held, s, a, r, s2, done, k = n_step_memory(1, [1.0, 2.0], [1, 3], terminated=True)
+    assert held == 2
+    np.testing.assert_array_equal(r, [1.0, 2.0])
+    np.testing.assert_array_equal(s2, [1, 2])
+    np.testing.assert_array_equal(k, [1, 3])
+    np.testing.assert_array_equal(done, [0, 1])

@@ -345,6 +345,7 @@ def test_dqfd_keeps_the_scripted_episodes_that_reach_the_goal(tmp_path) -> None:
         (["demo_episodes=2", "dqn.demo_fraction=0.25", "dqn.priority=0.6"], "do not go together"),
         (["dqn.explore_hold=1"], "explore_hold must be 0"),
         (["dqn.explore_hold=2", "dqn.explore_hold_max=0"], "explore_hold_max >= 1"),
+        (["dqn.n_step=0"], "n_step must be >= 1"),
     ):
         with pytest.raises(ValueError, match=message):
             train(load_experiment("tcb_dqn_procedural", [*route, *extra]), tmp_path / "x")
@@ -382,6 +383,28 @@ def test_extended_exploration_trains_deterministically(tmp_path, workers) -> Non
     assert [log.actions for log in a.episode_logs()] != [
         log.actions for log in plain.episode_logs()
     ]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_n_step_returns_store_every_decision_once(tmp_path, workers) -> None:
+    """``dqn.n_step``: every agent decision of every episode goes into the memory once (the
+    episodes' tails too, whether they end at a wall or run out of time), the same seed and
+    worker count give the same curve, and the run learns differently from one-step TD."""
+    base = ["episodes=10", "dqn.learn_start=8", "dqn.batch_size=8", "dqn.memory=5000"]
+    base += [f"workers={workers}", "checkpoint_every=10", "env.scenario.max_steps=4"]
+    multi = [*base, "dqn.n_step=4"]
+    a, b, plain = (
+        train(load_experiment("dqn_straight", over), tmp_path / name, progress=False, record="none")
+        for name, over in (("a", multi), ("b", multi), ("plain", base))
+    )
+    assert rows_without_time(a) == rows_without_time(b)
+    rows = a.rows()
+    assert {int(r["crash"]) for r in rows} == {0, 1}  # both kinds of episode end
+    last = torch.load(sorted(a.checkpoints.glob("*.pt"))[-1])
+    assert last["agent"]["memory"]["size"] == sum(int(r["agent_steps"]) for r in rows)
+    steps = last["agent"]["memory"]["k"][: last["agent"]["memory"]["size"]]
+    assert steps.max() == 4 and steps.min() == 1  # n decisions of one step each; tails fewer
+    assert rows_without_time(a) != rows_without_time(plain)
 
 
 def test_evaluate_runs_together_decides_by_their_mean_q(finished: Run, tmp_path) -> None:

@@ -2,7 +2,8 @@
 their report (``lhd_mujoco.studies.paper_report``); ``lhd experiment network``: the seeds of
 TCB-DQN told its route on the network (``lhd_mujoco.studies.network``); ``lhd experiment
 routes``: the seeds of one policy for any route, judged on unseen mine-map routes
-(``lhd_mujoco.studies.any_route``)."""
+(``lhd_mujoco.studies.any_route``); ``lhd experiment learner``: the far-sighted learner preset
+on the intersection (``lhd_mujoco.studies.learner``)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from lhd_mujoco import paths
-from lhd_mujoco.studies import any_route, network
+from lhd_mujoco.studies import any_route, learner, network
 from lhd_mujoco.studies.paper import Plan, plan_runs, run_all
 from lhd_mujoco.studies.paper_report import write_report
 
@@ -22,6 +23,9 @@ from lhd_mujoco.studies.paper_report import write_report
 NETWORK_EPISODES, NETWORK_QUICK_EPISODES = 2000, 4
 #: ``lhd experiment routes``: episodes per seed, quick mode's, and the seeds by default.
 ROUTES_EPISODES, ROUTES_QUICK_EPISODES, ROUTES_SEEDS = 3000, 4, 2
+#: ``lhd experiment learner``: pure DQN's episodes per seed (the paper's longest budget), quick
+#: mode's.
+LEARNER_EPISODES, LEARNER_QUICK_EPISODES = 2000, 4
 
 
 def main(
@@ -77,6 +81,20 @@ def routes_main(
     episodes = ROUTES_QUICK_EPISODES if quick else ROUTES_EPISODES
     return _seeds_study("routes", any_route, episodes, ROUTES_SEEDS, out_dir, quick, jobs,
                         ray_address, seeds, log)  # fmt: skip
+
+
+def learner_main(
+    out_dir: Path,
+    quick: bool,
+    jobs: int | None,
+    ray_address: str | None,
+    seeds: int = 5,
+    log: Callable[[str], None] = print,
+) -> Path:
+    """Run the learner preset's seeds and write ``out_dir/learner.md`` (returns its path)."""
+    episodes = LEARNER_QUICK_EPISODES if quick else LEARNER_EPISODES
+    return _seeds_study("learner", learner, episodes, 5, out_dir, quick, jobs, ray_address,
+                        seeds, log)  # fmt: skip
 
 
 def _seeds_study(

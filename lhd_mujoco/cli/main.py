@@ -181,11 +181,16 @@ def _drive(args: argparse.Namespace) -> int:
 
 
 def _experiment(args: argparse.Namespace) -> int:
+    from lhd_mujoco.cli.experiment import learner_main, network_main, routes_main
     from lhd_mujoco.cli.experiment import main as paper
-    from lhd_mujoco.cli.experiment import network_main, routes_main
     from lhd_mujoco.recording.runs import RunLockedError
 
-    studies = {"paper": paper, "network": network_main, "routes": routes_main}
+    studies = {
+        "paper": paper,
+        "network": network_main,
+        "routes": routes_main,
+        "learner": learner_main,
+    }
     if args.which not in studies:
         return _fail("experiment", f"unknown experiment {args.which!r} ({', '.join(studies)})")
     out = (
@@ -342,10 +347,11 @@ def build_parser() -> argparse.ArgumentParser:
     ex = sub.add_parser(
         "experiment",
         help="reproduce the paper's experiments (paper: docs/results.md), TCB-DQN told its "
-        "route on the network (network: docs/network_dispatch.md) or one policy for any route "
-        "(routes: docs/any_route.md)",
+        "route on the network (network: docs/network_dispatch.md), one policy for any route "
+        "(routes: docs/any_route.md) or the far-sighted learner preset on the intersection "
+        "(learner: docs/learner.md)",
     )
-    ex.add_argument("which", choices=["paper", "network", "routes"])
+    ex.add_argument("which", choices=["paper", "network", "routes", "learner"])
     ex.add_argument("--quick", action="store_true", help="one seed, a few episodes")
     ex.add_argument("--seeds", type=int, default=None, help="default 5 (routes: 2)")
     ex.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")

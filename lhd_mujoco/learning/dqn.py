@@ -2,7 +2,9 @@
 target network and epsilon-greedy exploration. One readable file, CleanRL style.
 
 For TCB-DQN the transitions are semi-Markov: each stores the number of environment steps ``k``
-it spanned, and the TD target discounts the bootstrap by ``gamma ** k``.
+it spanned, and the TD target discounts the bootstrap by ``gamma ** k``. Multi-step returns
+(``DQNCfg.n_step``) use the same field: n decisions summed into one transition span the sum of
+their steps.
 """
 
 from __future__ import annotations
@@ -126,6 +128,8 @@ class DQNAgent:
         self.demos: ReplayMemory | None = None
         self.decisions = 0
         self.learn_steps = 0
+        #: the episode's last decisions not yet in the memory (``DQNCfg.n_step`` > 1)
+        self._pending: list[tuple] = []
 
     @property
     def epsilon(self) -> float:
@@ -145,6 +149,7 @@ class DQNAgent:
             if stats is not None:
                 losses.append(stats.loss)
                 qs.append(stats.q_mean)
+        self.end_episode()
         return losses, qs
 
     @torch.no_grad()
@@ -188,12 +193,37 @@ class DQNAgent:
             self.demos.add(*t)
 
     def observe(self, s, a: int, r: float, s2, done: bool, k: int = 1) -> LearnStats | None:
-        """Store a transition and learn if it is time to."""
-        self.memory.add(s, a, r, s2, done, k)
+        """Store a transition (with ``n_step`` > 1: the n-step one it completes) and learn if
+        it is time to. Call :meth:`end_episode` when an episode ends, also by truncation."""
         c = self.cfg
+        if c.n_step <= 1:
+            self.memory.add(s, a, r, s2, done, k)
+        else:
+            self._pending.append((s, a, r, s2, done, k))
+            if done:
+                self.end_episode()
+            elif len(self._pending) == c.n_step:
+                self._store_pending()
         if self.memory.size < max(c.learn_start, c.batch_size) or self.decisions % c.learn_every:
             return None
         return self.learn()
+
+    def end_episode(self) -> None:
+        """Store the episode's pending n-step transitions, each summing what is left of it
+        (bootstrapping from its last state unless that ended the episode)."""
+        while self._pending:
+            self._store_pending()
+
+    def _store_pending(self) -> None:
+        """The oldest pending decision as one transition over all pending decisions."""
+        s, a = self._pending[0][:2]
+        ret, steps = 0.0, 0
+        for _, _, r, _, _, k in self._pending:
+            ret += self.cfg.gamma**steps * r
+            steps += k
+        _, _, _, s2, done, _ = self._pending[-1]
+        self.memory.add(s, a, ret, s2, done, steps)
+        self._pending.pop(0)
 
     def learn(self, demos_only: bool = False) -> LearnStats:
         """One gradient step on a batch of the replay memory (and, with DQfD, of the

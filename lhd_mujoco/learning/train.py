@@ -112,6 +112,8 @@ def run_episode(
         on_transition=on_transition if learn else None,
         on_step=on_step,
     )
+    if learn:
+        agent.end_episode()
     if learn and ep.success and own:
         agent.imitate(tuple(zip(*own, strict=True)))
     row = episode_row(ep, episode, agent.epsilon, losses, qs)
@@ -258,6 +260,8 @@ def train(
         raise ValueError(f"{cfg.name}: dqn.demo_fraction and dqn.priority do not go together")
     if not 0 <= cfg.dqn.demo_fraction < 1:
         raise ValueError(f"{cfg.name}: dqn.demo_fraction must be in [0, 1)")
+    if cfg.dqn.n_step < 1:
+        raise ValueError(f"{cfg.name}: dqn.n_step must be >= 1 (decisions), not {cfg.dqn.n_step}")
     if cfg.dqn.explore_hold != 0 and not (
         cfg.dqn.explore_hold > 1 and cfg.dqn.explore_hold_max >= 1
     ):

@@ -35,7 +35,13 @@ from lhd_mujoco.learning.evaluate import evaluate
 from lhd_mujoco.learning.experiment import load_experiment
 from lhd_mujoco.recording.episode import EpisodeLog
 from lhd_mujoco.recording.runs import Run
-from lhd_mujoco.studies.paper import RunSpec, load_rows, map_jobs, seeds_provenance
+from lhd_mujoco.studies.paper import (
+    RunSpec,
+    load_rows,
+    map_jobs,
+    refresh_section,
+    seeds_provenance,
+)
 from lhd_mujoco.tunnel.topology import RouteGraph
 from lhd_mujoco.util.atomic import atomic_write_json, atomic_write_text
 
@@ -404,19 +410,7 @@ def refresh_results(docs: Path) -> bool:
     """Put :func:`results_section` in place of this study's section of ``docs/results.md``
     (``lhd experiment paper`` writes that file, with the section as this study last left it);
     False, nothing written, where there is no such file or section."""
-    path = docs / "results.md"
-    if not path.is_file():
-        return False
-    text = path.read_text()
-    start = text.find(RESULTS_HEAD)
-    if start < 0:
-        return False
-    end = text.find("\n## ", start + len(RESULTS_HEAD))
-    end = len(text) if end < 0 else end + 1
-    old = text[start:end]
-    section = results_section(docs).rstrip("\n") + old[len(old.rstrip("\n")) :]
-    atomic_write_text(path, text[:start] + section + text[end:])
-    return True
+    return refresh_section(docs / "results.md", RESULTS_HEAD, results_section(docs))
 
 
 def results_section(docs: Path) -> str:

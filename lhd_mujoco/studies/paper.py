@@ -32,6 +32,7 @@ from lhd_mujoco import __version__
 from lhd_mujoco.learning.experiment import load_experiment
 from lhd_mujoco.learning.train import train
 from lhd_mujoco.recording.runs import Run
+from lhd_mujoco.util.atomic import atomic_write_text
 
 PAPER = {
     "table4": {  # group: mean, std, min, median, max of episodes 100-140 (the paper's Table 4)
@@ -343,6 +344,24 @@ def seeds_provenance(
         + ", ".join(f"{k} {x}" for k, x in v.items() if k != "machine")
         + ".\n"
     )
+
+
+def refresh_section(path: Path, head: str, section: str) -> bool:
+    """Put ``section`` (starting with the heading line ``head``) in place of the section under
+    that heading in the markdown file ``path``, up to the next ``## `` heading, and leave the rest
+    as it was; False, nothing written, where there is no such file or section."""
+    if not path.is_file():
+        return False
+    text = path.read_text()
+    start = text.find(head)
+    if start < 0:
+        return False
+    end = text.find("\n## ", start + len(head))
+    end = len(text) if end < 0 else end + 1
+    old = text[start:end]
+    atomic_write_text(path, text[:start] + section.rstrip("\n") + old[len(old.rstrip("\n")) :]
+                      + text[end:])  # fmt: skip
+    return True
 
 
 def versions() -> dict[str, str]:

@@ -19,7 +19,7 @@ from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv
 from lhd_mujoco.learning.evaluate import actions_table
 from lhd_mujoco.learning.experiment import load_experiment
 from lhd_mujoco.recording.runs import Run
-from lhd_mujoco.studies import any_route
+from lhd_mujoco.studies import any_route, learner
 from lhd_mujoco.studies.paper import (
     PAPER,
     Plan,
@@ -206,6 +206,7 @@ def write_report(
         "for many routes): [beyond_the_paper.md](beyond_the_paper.md); TCB-DQN told its route on "
         "the network: `tools/run lhd experiment network` writes `network_dispatch.md`.\n"
     )
+    add(learner.results_section(out))
     add(any_route.results_section(out))
     out.mkdir(parents=True, exist_ok=True)
     path = out / "results.md"
