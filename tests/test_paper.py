@@ -158,6 +158,33 @@ def test_network_study_quick_mode_writes_its_report(tmp_path) -> None:
     assert json.loads((out / "network_dispatch.json").read_text()) == data
 
 
+def test_learner_study_quick_mode_writes_its_report_and_section(tmp_path) -> None:
+    """``lhd experiment learner --quick``: one seed of pure DQN and of TCB-DQN with
+    ``dqn=multistep``, its report, figure and JSON, and its section of ``results.md`` replaced
+    with the rest of that file left as it was."""
+    import json
+
+    from lhd_mujoco.cli.experiment import learner_main
+    from lhd_mujoco.studies.learner import RESULTS_HEAD
+
+    out = tmp_path / "docs"
+    out.mkdir()
+    before, after = "# Results\n\nThe paper's rows.\n\n", "\n## Another study\n\nIts rows.\n"
+    (out / "results.md").write_text(before + RESULTS_HEAD + "\nstale numbers\n" + after)
+    path = learner_main(out, quick=True, jobs=1, ray_address=None, log=lambda *_: None)
+    text = path.read_text()
+    assert path.name == "learner.md" and "lhd experiment learner --quick" in text
+    data = json.loads((out / "learner.json").read_text())
+    assert data["preset"] == "multistep"
+    assert [(r["label"], r["episodes"]) for r in data["runs"]] == [("dqn", 4), ("tcb", 4)]
+    for r in data["runs"]:
+        assert r["greedy"]["episodes"] == 1 and r["goals"] == sum(r["goals_per_250"])
+    assert (out / "figures" / "learner.png").stat().st_size > 5000
+    results = (out / "results.md").read_text()
+    assert results.startswith(before + RESULTS_HEAD) and results.endswith(after)
+    assert "stale" not in results and "pure DQN (Eq. 8), `dqn=multistep`, 4 episodes" in results
+
+
 def _scans_present(*scenarios: str) -> bool:
     from lhd_mujoco.envs.scenario import scan_path, scenario_config
 

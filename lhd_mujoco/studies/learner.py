@@ -109,6 +109,7 @@ def write_report(
         spec = r["spec"]
         runs.append({"label": spec.label, "seed": spec.seed, **summary(rows), "greedy": g,
                      "goal_curve": curve})  # fmt: skip
+    runs.sort(key=lambda r: (list(ROWS).index(r["label"]), r["seed"]))
     seeds = len({r["seed"] for r in runs})
     md = ["# The far-sighted learner preset on the intersection\n"]
     md.append(
@@ -200,7 +201,7 @@ def summary_lines(runs: list[dict[str, Any]]) -> list[str]:
         out.append(
             f"{what}, `dqn={PRESET}`, {_budget(mine, label)} episodes: {len(first)} of {n} "
             f"seeds reach the goal{_at(first, 'first at episode')}, {len(conv)} of {n} converge"
-            f"{_at(conv, 'at episode')} (the paper: {paper}), {len(stable)} of {n} stay "
+            f" ({_at(conv, 'at episode', '; ')}the paper: {paper}), {len(stable)} of {n} stay "
             f"converged to the end{_at(stable, 'from episode')}; final success "
             f"{fmt_ci([r['final_success'] for r in mine], 2)}; {greedy_ok} of {n} final greedy "
             "policies reach the goal in every evaluation episode.\n"
@@ -228,9 +229,13 @@ def _budget(runs: list[dict[str, Any]], label: str) -> int:
     return max((r["episodes"] for r in runs if r["label"] == label), default=0)
 
 
-def _at(values: list[float], what: str) -> str:
-    """`` (what mean ± half-width)`` of ``values`` across seeds; nothing where there are none."""
-    return f" ({what} {fmt_ci(values, 0)})" if values else ""
+def _at(values: list[float], what: str, then: str = "") -> str:
+    """``what mean ± half-width`` of ``values`` across seeds, in brackets (or followed by
+    ``then``); nothing where there are none."""
+    if not values:
+        return ""
+    at = f"{what} {fmt_ci(values, 0)}"
+    return at + then if then else f" ({at})"
 
 
 def _episode(e: int | None) -> str:
