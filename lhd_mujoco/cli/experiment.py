@@ -19,14 +19,6 @@ from lhd_mujoco.studies import any_route, learner, network
 from lhd_mujoco.studies.paper import Plan, plan_runs, run_all
 from lhd_mujoco.studies.paper_report import write_report
 
-#: ``lhd experiment network``: the paper's budget on the network, and quick mode's.
-NETWORK_EPISODES, NETWORK_QUICK_EPISODES = 2000, 4
-#: ``lhd experiment routes``: episodes per seed, quick mode's, and the seeds by default.
-ROUTES_EPISODES, ROUTES_QUICK_EPISODES, ROUTES_SEEDS = 3000, 4, 2
-#: ``lhd experiment learner``: pure DQN's episodes per seed (the paper's longest budget), quick
-#: mode's.
-LEARNER_EPISODES, LEARNER_QUICK_EPISODES = 2000, 4
-
 
 def main(
     out_dir: Path,
@@ -55,46 +47,41 @@ def main(
     )
 
 
-def network_main(
-    out_dir: Path,
-    quick: bool,
-    jobs: int | None,
-    ray_address: str | None,
-    seeds: int = 5,
-    log: Callable[[str], None] = print,
-) -> Path:
-    """Run the network seeds and write ``out_dir/network_dispatch.md`` (returns its path)."""
-    episodes = NETWORK_QUICK_EPISODES if quick else NETWORK_EPISODES
-    return _seeds_study("network", network, episodes, 5, out_dir, quick, jobs, ray_address,
-                        seeds, log)  # fmt: skip
+def _seeds_main(
+    which: str, study: Any, episodes: int, quick_episodes: int, default_seeds: int, doc: str
+) -> Callable[..., Path]:
+    """``lhd experiment <which>``: ``main(out_dir, quick, jobs, ray_address, seeds, log)`` runs
+    the seeds of ``study`` (``episodes`` each, ``quick_episodes`` in quick mode) and writes its
+    report (returns its path)."""
+
+    def main(
+        out_dir: Path,
+        quick: bool,
+        jobs: int | None,
+        ray_address: str | None,
+        seeds: int = default_seeds,
+        log: Callable[[str], None] = print,
+    ) -> Path:
+        n = quick_episodes if quick else episodes
+        return _seeds_study(which, study, n, default_seeds, out_dir, quick, jobs, ray_address,
+                            seeds, log)  # fmt: skip
+
+    main.__doc__ = doc
+    return main
 
 
-def routes_main(
-    out_dir: Path,
-    quick: bool,
-    jobs: int | None,
-    ray_address: str | None,
-    seeds: int = ROUTES_SEEDS,
-    log: Callable[[str], None] = print,
-) -> Path:
-    """Run the any-route seeds and write ``out_dir/any_route.md`` (returns its path)."""
-    episodes = ROUTES_QUICK_EPISODES if quick else ROUTES_EPISODES
-    return _seeds_study("routes", any_route, episodes, ROUTES_SEEDS, out_dir, quick, jobs,
-                        ray_address, seeds, log)  # fmt: skip
-
-
-def learner_main(
-    out_dir: Path,
-    quick: bool,
-    jobs: int | None,
-    ray_address: str | None,
-    seeds: int = 5,
-    log: Callable[[str], None] = print,
-) -> Path:
-    """Run the learner preset's seeds and write ``out_dir/learner.md`` (returns its path)."""
-    episodes = LEARNER_QUICK_EPISODES if quick else LEARNER_EPISODES
-    return _seeds_study("learner", learner, episodes, 5, out_dir, quick, jobs, ray_address,
-                        seeds, log)  # fmt: skip
+#: the network seeds: the paper's 2,000 episodes on the network
+network_main = _seeds_main(
+    "network", network, 2000, 4, 5, "Run the network seeds; ``out_dir/network_dispatch.md``."
+)
+#: one policy for any route: 2 seeds of 3,000 episodes
+routes_main = _seeds_main(
+    "routes", any_route, 3000, 4, 2, "Run the any-route seeds; ``out_dir/any_route.md``."
+)
+#: the learner preset: pure DQN for the paper's longest budget, 2,000 episodes (TCB-DQN: 300)
+learner_main = _seeds_main(
+    "learner", learner, 2000, 4, 5, "Run the learner preset's seeds; ``out_dir/learner.md``."
+)
 
 
 def _seeds_study(
