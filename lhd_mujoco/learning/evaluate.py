@@ -140,18 +140,21 @@ class EvalReport:
 def mean_q(nets: list[torch.nn.Module], obs: np.ndarray) -> np.ndarray:
     """The mean of ``nets``' Q-values of ``obs`` (one network: its own, to the bit)."""
     x = torch.as_tensor(obs, dtype=torch.float32)[None]
-    if len(nets) == 1:
-        return nets[0](x)[0].numpy()
     return torch.stack([net(x)[0] for net in nets]).mean(dim=0).numpy()
+
+
+def _run_policy(run: Run) -> tuple[torch.nn.Module, dict[str, Any]]:
+    """The finished run's Q-network and its metadata (``load_policy``)."""
+    if not run.policy.is_file():
+        raise FileNotFoundError(f"{run.root}: the run has no policy.pt yet (is it finished?)")
+    return load_policy(run.policy)
 
 
 def _member(root: Path, meta: dict[str, Any]) -> torch.nn.Module:
     """The Q-network of the finished run ``root``, checked to take the states and give the
     actions of the policy whose ``meta`` is given."""
     run = Run(root)
-    if not run.policy.is_file():
-        raise FileNotFoundError(f"{run.root}: the run has no policy.pt yet (is it finished?)")
-    q, other = load_policy(run.policy)
+    q, other = _run_policy(run)
     for key in ("observation_names", "n_actions"):
         if other[key] != meta[key]:
             raise ValueError(
@@ -186,9 +189,7 @@ def evaluate(
 
     run = Run(root)
     cfg = run.experiment()
-    if not run.policy.is_file():
-        raise FileNotFoundError(f"{run.root}: the run has no policy.pt yet (is it finished?)")
-    q, meta = load_policy(run.policy)
+    q, meta = _run_policy(run)
     nets = [q, *(_member(Path(other), meta) for other in with_runs)]
     env_cfg = cfg.env
     if env_overrides:

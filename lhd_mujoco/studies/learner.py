@@ -21,9 +21,10 @@ from typing import Any
 import numpy as np
 
 from lhd_mujoco.learning.evaluate import evaluate
+from lhd_mujoco.studies import network
+from lhd_mujoco.studies.network import episode_text
 from lhd_mujoco.studies.paper import (
     RunSpec,
-    converged_at,
     fmt_ci,
     load_rows,
     map_jobs,
@@ -56,19 +57,12 @@ def plan_runs(seeds: int, episodes: int) -> list[RunSpec]:
 
 
 def summary(rows: dict[str, np.ndarray]) -> dict[str, Any]:
-    """The training figures of one run (``load_rows``)."""
-    goal = rows["success"].astype(bool)
-    hits = np.flatnonzero(goal)
-    n = len(goal)
+    """The training figures of one run (``load_rows``): those of :func:`network.summary` (no
+    junctions to pass), per :data:`BLOCK` episodes, and the success rate of the last 20."""
+    goal = rows["success"]
     return {
-        "episodes": n,
-        "goal_first": int(hits[0]) if len(hits) else None,
-        "goals": int(goal.sum()),
-        f"goals_per_{BLOCK}": [int(goal[k : k + BLOCK].sum()) for k in range(0, n, BLOCK)],
-        "converged": converged_at(goal),
-        "stable_from": converged_at(goal, to_the_end=True),
-        "final_success": float(goal[-20:].mean()) if n else 0.0,
-        "wall_s": float(rows["wall_time"].sum()) if n else 0.0,
+        **network.summary(rows, [], BLOCK),
+        "final_success": float(goal[-20:].mean()) if len(goal) else 0.0,
     }
 
 
@@ -144,10 +138,10 @@ def write_report(
         cells = [
             ROWS[r["label"]][1],
             str(r["seed"]),
-            _episode(r["goal_first"]),
+            episode_text(r["goal_first"]),
             " ".join(str(v) for v in r[f"goals_per_{BLOCK}"]),
-            _episode(r["converged"]),
-            _episode(r["stable_from"]),
+            episode_text(r["converged"]),
+            episode_text(r["stable_from"]),
             f"{r['final_success']:.2f}",
             f"{g['goals']} of {g['episodes']}",
             f"{r['wall_s'] / 60:.1f} min",
@@ -236,7 +230,3 @@ def _at(values: list[float], what: str, then: str = "") -> str:
         return ""
     at = f"{what} {fmt_ci(values, 0)}"
     return at + then if then else f" ({at})"
-
-
-def _episode(e: int | None) -> str:
-    return "never" if e is None else str(e)

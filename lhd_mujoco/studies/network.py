@@ -50,8 +50,11 @@ def junctions_along_route(experiment: str = EXPERIMENT) -> list[float]:
     return resolve_scenario(load_experiment(experiment).env.scenario).junctions_along_route()
 
 
-def summary(rows: dict[str, np.ndarray], junctions: list[float]) -> dict[str, Any]:
-    """The training figures of one run (``load_rows``) on a route with ``junctions``."""
+def summary(
+    rows: dict[str, np.ndarray], junctions: list[float], block: int = BLOCK
+) -> dict[str, Any]:
+    """The training figures of one run (``load_rows``) on a route with ``junctions``, counts
+    per ``block`` episodes."""
     prog, goal = rows["progress"], rows["success"].astype(bool)
     n = len(goal)
 
@@ -60,16 +63,16 @@ def summary(rows: dict[str, np.ndarray], junctions: list[float]) -> dict[str, An
         return int(hits[0]) if len(hits) else None
 
     def per_block(flags: np.ndarray) -> list[int]:
-        return [int(flags[k : k + BLOCK].sum()) for k in range(0, n, BLOCK)]
+        return [int(flags[k : k + block].sum()) for k in range(0, n, block)]
 
     out: dict[str, Any] = {"episodes": n}
     for i, s in enumerate(junctions, 1):
         passed = prog > s + BEYOND
         out[f"j{i}_first"] = first(passed)
-        out[f"j{i}_passes_per_{BLOCK}"] = per_block(passed)
+        out[f"j{i}_passes_per_{block}"] = per_block(passed)
     out["goal_first"] = first(goal)
     out["goals"] = int(goal.sum())
-    out[f"goals_per_{BLOCK}"] = per_block(goal)
+    out[f"goals_per_{block}"] = per_block(goal)
     out["goals_last50"] = int(goal[-50:].sum())
     # the paper's rows' criterion: 16 of 20 at the goal; and so to the end of training
     out["converged"] = converged_at(goal)
@@ -146,13 +149,13 @@ def write_report(
         outcome = "goal" if g["goal"] else "crash" if g["crash"] else "time out"
         cells = [
             str(s["seed"]),
-            _episode(s["j1_first"]),
-            _episode(s["j2_first"]),
-            _episode(s["goal_first"]),
+            episode_text(s["j1_first"]),
+            episode_text(s["j2_first"]),
+            episode_text(s["goal_first"]),
             " ".join(str(v) for v in s[f"goals_per_{BLOCK}"]),
             str(s["goals_last50"]),
-            _episode(s["converged"]),
-            _episode(s["stable_from"]),
+            episode_text(s["converged"]),
+            episode_text(s["stable_from"]),
             f"{outcome} ({g['return']:.0f})",
             f"{s['wall_s'] / 60:.0f} min",
         ]
@@ -202,5 +205,6 @@ def write_report(
     return path
 
 
-def _episode(e: int | None) -> str:
+def episode_text(e: int | None) -> str:
+    """An episode number for a report's table; ``never`` where there is none."""
     return "never" if e is None or (isinstance(e, float) and math.isnan(e)) else str(e)
