@@ -433,6 +433,27 @@ class WallFollowerCfg:
 
 
 @dataclasses.dataclass(frozen=True)
+class RouteCentreCfg:
+    """The route as the machine is told it (``lhd_mujoco.envs.centring``): the route graph's
+    centre line is the middle of the drift's floor; where the walls lean in or a knob stands
+    out of them at the machine's height, the line is moved to the middle of the room left
+    at every height of ``heights``. Measured on the mine map (docs/beyond_the_paper.md,
+    "The route in the middle of the drift"): a knob 1.8 m up the wall between junctions 8 and
+    9 stands 0.6 m out, 1.0 m from the floor's centre line."""
+
+    enabled: bool = False
+    heights: tuple[float, ...] = (0.3, 0.7, 1.1, 1.5, 1.9, 2.3)
+    """Heights above the floor [m] the room to either side is measured at (the least counts)."""
+    room: float = 2.2
+    """Room [m] a side counts up to: more (an opening, a side drift, a wide spot) does not
+    pull the route over (as ``WallFollowerCfg.centre_room``)."""
+    smooth: float = 1.0
+    """Gaussian smoothing of the move along the route [m, one sigma]."""
+    ends: float = 2.0
+    """The start and the goal stay where they are; the move grows over this far [m]."""
+
+
+@dataclasses.dataclass(frozen=True)
 class EnvCfg:
     """The gymnasium environment ``lhd_mujoco/LhdTunnel-v0``."""
 
@@ -463,6 +484,10 @@ class EnvCfg:
     """Uniform lateral / longitudinal noise on the start position at reset, +- [m]."""
     start_yaw_noise: float = 0.0
     """Uniform noise on the start heading at reset, +- [deg]."""
+    route_centre: RouteCentreCfg = RouteCentreCfg()
+    step_limit_scale: float = 1.0
+    """Every scenario's ``max_steps`` times this (an agent deciding at a slower ``tcb_speed``
+    than the routes' step limits were set for needs more steps)."""
     follower: WallFollowerCfg = WallFollowerCfg()
     lhd: LhdCfg = LhdCfg()
     radar: RadarCfg = RadarCfg()

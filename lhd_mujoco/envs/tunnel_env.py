@@ -38,6 +38,7 @@ from lhd_mujoco import names as C
 from lhd_mujoco.config import EnvCfg, from_dict, merge
 from lhd_mujoco.control.wall_follow import WallFollower
 from lhd_mujoco.control.wall_follow import check_config as check_follower
+from lhd_mujoco.envs.centring import centre_route
 from lhd_mujoco.envs.rewards import TERMS, StepFacts, goal_reached, mid_reached, reward_terms
 from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, route_configs, scenario_config
 from lhd_mujoco.envs.tasks import TASKS, Task
@@ -95,6 +96,14 @@ def make_config(config: EnvCfg | dict[str, Any] | None = None, **overrides: Any)
     if config.action_set not in TASKS:
         raise ValueError(f"env.action_set: {config.action_set!r} is not one of {sorted(TASKS)}")
     check_follower(config.follower, where="env.follower")
+    if not config.step_limit_scale > 0:
+        raise ValueError(f"env.step_limit_scale: {config.step_limit_scale} must be > 0")
+    centre = config.route_centre
+    if centre.enabled and not (centre.heights and min(centre.heights) >= 0 and centre.room > 0):
+        raise ValueError(
+            f"env.route_centre: heights {list(centre.heights)} must be given and >= 0 [m], "
+            f"room {centre.room} > 0 [m]"
+        )
     if config.follower.handover in ("lookahead", "route") and config.radar.lookahead_range <= 0:
         raise ValueError(
             f"env.follower.handover = {config.follower.handover!r} needs the forward-looking "
@@ -128,7 +137,8 @@ class LhdTunnelEnv(gym.Env):
             raise ValueError(f"render_mode {render_mode!r} is not one of rgb_array, human")
         self.render_mode = render_mode
         self.realtime = realtime
-        self.scenario = resolved or resolve_scenario(self.cfg.scenario)
+        self._told: dict[int, tuple[Scenario, Scenario]] = {}
+        self.scenario = self._route_told(resolved or resolve_scenario(self.cfg.scenario))
         cfg = self.cfg
         tunnel, pose = self.scenario.tunnel, self.scenario.start_pose(cfg.lhd)
         use_tiles = cfg.sim.tiles
@@ -200,7 +210,7 @@ class LhdTunnelEnv(gym.Env):
             )
         names = self.task.observation_names()
         before = self.scenario
-        self.scenario = scenario
+        self.scenario = self._route_told(scenario)
         if self.task.observation_names() != names:
             self.scenario = before
             raise ValueError(
@@ -212,6 +222,17 @@ class LhdTunnelEnv(gym.Env):
         self._root_qpos0 = np.concatenate(
             [[pose.x, pose.y, pose.z + lhd.wheel_radius], _yaw_pitch_quat(scenario.start_yaw, 0.0)]
         )
+
+    def _route_told(self, scenario: Scenario) -> Scenario:
+        """The scenario with the route the machine is told: centred at its height where
+        ``route_centre.enabled`` (``lhd_mujoco.envs.centring``), once per scenario."""
+        if not self.cfg.route_centre.enabled:
+            return scenario
+        told = self._told.get(id(scenario))
+        if told is None or told[0] is not scenario:
+            told = (scenario, centre_route(scenario, self.cfg.route_centre))
+            self._told[id(scenario)] = told
+        return told[1]
 
     # --- spaces ---------------------------------------------------------------------------
     @property
@@ -233,6 +254,12 @@ class LhdTunnelEnv(gym.Env):
     # --- measurements ---------------------------------------------------------------------
     def front_axle(self) -> np.ndarray:
         return self.handles.front_axle_xy(self.data)
+
+    @property
+    def step_limit(self) -> int:
+        """Steps an episode may take: the scenario's ``max_steps`` times
+        ``step_limit_scale``, rounded up."""
+        return math.ceil(self.cfg.scenario.max_steps * self.cfg.step_limit_scale)
 
     def distance_to(self, point: np.ndarray | None) -> float | None:
         if point is None:
@@ -379,7 +406,7 @@ class LhdTunnelEnv(gym.Env):
         reward = float(sum(terms.values()))
         at_goal = goal_reached(cfg.reward, facts.goal_after, articulation)
         terminated = at_goal or unstable or (crashed and cfg.terminate_on_crash)
-        truncated = (not terminated) and self.steps >= cfg.scenario.max_steps
+        truncated = (not terminated) and self.steps >= self.step_limit
         speed, gamma, _ = self.drive.clip(cmd, d)
         info = self._info(terms, crashed, unstable)
         info.update(
