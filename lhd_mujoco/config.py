@@ -485,6 +485,11 @@ class EnvCfg:
     start_yaw_noise: float = 0.0
     """Uniform noise on the start heading at reset, +- [deg]."""
     route_centre: RouteCentreCfg = RouteCentreCfg()
+    route_horizon: float = math.inf
+    """Route tasks (``tcb_route``, ``tcb_route_track``): the distance states, to the goal and
+    to the next junction, saturate at this distance [m], so that a policy for any route does
+    not depend on how long its route is (a goal 120 m away is as far as one 40 m away for the
+    turn at hand). inf: as measured."""
     step_limit_scale: float = 1.0
     """Every scenario's ``max_steps`` times this (an agent deciding at a slower ``tcb_speed``
     than the routes' step limits were set for needs more steps)."""

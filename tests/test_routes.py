@@ -162,3 +162,32 @@ def test_route_track_task_tells_the_bearing_of_the_route_ahead() -> None:
             if term or trunc:
                 break
     assert np.ptp(bearings) > math.radians(5)  # the starts differ: a constant would fail
+
+
+def test_route_tasks_distance_states_saturate_at_the_route_horizon(route_dir) -> None:
+    """``env.route_horizon``: the route tasks' distances to the goal and to the next junction
+    are the measured ones up to the horizon and the horizon beyond it; the other states are
+    the same."""
+    cfg = make_config(
+        routes=[str(route_dir)], route_draw="cycle", lhd=LHD_3T, action_set="tcb_route_track"
+    )
+    far = make_env(cfg, "tcb_dqn")
+    near = make_env(dataclasses.replace(cfg, route_horizon=10.0), "tcb_dqn")
+    names = inner(far).observation_names()
+    dist = [names.index("distance_to_goal"), names.index("distance_to_junction")]
+    rest = [i for i in range(len(names)) if i not in dist]
+    saturated = measured = 0
+    for seed in range(4):
+        a, _ = far.reset(seed=seed)
+        b, _ = near.reset(seed=seed)
+        for _ in range(12):
+            assert b[rest] == pytest.approx(a[rest], abs=1e-6)
+            assert b[dist] == pytest.approx(np.minimum(a[dist], 10.0), abs=1e-6)
+            saturated += int((a[dist] > 10.0).sum())
+            measured += int((a[dist] < 10.0).sum())
+            a, _, term, trunc, _ = far.step(2)
+            b, _, term_b, trunc_b, _ = near.step(2)
+            assert (term, trunc) == (term_b, trunc_b)
+            if term or trunc:
+                break
+    assert saturated and measured  # both sides of the horizon were seen

@@ -176,7 +176,8 @@ class TcbRouteTask(TcbHoldTask):
     left; 0 straight on], the heading of the drift the route leaves that junction by relative
     to the front frame's (how much of the turn is still to come) [rad], and how far along the
     route the junction lies [m, 0 once reached]. With no junction left: no turn, the heading
-    of the route at the goal, 0 (``LhdTunnelEnv.next_junction``)."""
+    of the route at the goal, 0 (``LhdTunnelEnv.next_junction``). The distances to the goal
+    and to the junction saturate at ``EnvCfg.route_horizon``."""
 
     name = "tcb_route"
 
@@ -198,9 +199,10 @@ class TcbRouteTask(TcbHoldTask):
                 turn, ahead = math.radians(deg), max(s_j - s_now, 0.0)
                 s_exit = min(s_j + TURN_SPAN, route.length)
             exit_heading = math.remainder(route.heading_at(s_exit) - h.front_heading(d), math.tau)
-        goal = env.distance_to(env.scenario.goal)
+        horizon = env.cfg.route_horizon
+        goal = min(env.distance_to(env.scenario.goal), horizon)
         obs = [h.wheel_speed(d), h.articulation(d), r.d_left, r.d_right, goal]
-        return [*obs, turn, exit_heading, ahead]
+        return [*obs, turn, exit_heading, min(ahead, horizon)]
 
 
 class TcbRouteTrackTask(TcbRouteTask):
