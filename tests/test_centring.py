@@ -104,6 +104,13 @@ def test_room_to_sides_measures_at_every_height(tmp_path):
     assert right == pytest.approx([1.4, 2.0], abs=1e-4)
 
 
+def test_a_tunnel_folder_without_its_surface_is_refused(tmp_path):
+    sc = _drift(tmp_path)
+    (tmp_path / VISUAL_FILE).unlink()
+    with pytest.raises(ValueError, match=r"visual\.obj: no scanned surface"):
+        centre_route(sc, SHARP)
+
+
 def test_procedural_tunnels_keep_their_route():
     sc = resolve_scenario(scenario_config("procedural_t_junction"))
     assert centre_route(sc, SHARP) is sc

@@ -31,23 +31,26 @@ SPACING = 0.25
 #: Where a ray meets nothing (a hole in the scan): this much room [m] (more than any ``room``).
 NO_WALL = 50.0
 
-_SCENES: dict[Path, object] = {}
+_SCENES: dict[tuple[Path, int], object] = {}
 
 
 def surface_scene(folder: Path):
-    """An open3d ray-casting scene of the imported tunnel's scanned surface (cached)."""
+    """An open3d ray-casting scene of the imported tunnel's scanned surface (cached until the
+    file changes). ValueError naming the file when it is missing or has no triangles."""
     import open3d as o3d
 
-    folder = Path(folder).resolve()
-    if folder not in _SCENES:
-        path = folder / VISUAL_FILE
+    path = Path(folder).resolve() / VISUAL_FILE
+    if not path.is_file():
+        raise ValueError(f"{path}: no scanned surface to centre the route against")
+    key = (path, path.stat().st_mtime_ns)
+    if key not in _SCENES:
         mesh = o3d.io.read_triangle_mesh(str(path))
         if not mesh.has_triangles():
             raise ValueError(f"{path}: no triangles to centre the route against")
         scene = o3d.t.geometry.RaycastingScene()
         scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
-        _SCENES[folder] = scene
-    return _SCENES[folder]
+        _SCENES[key] = scene
+    return _SCENES[key]
 
 
 def room_to_sides(
