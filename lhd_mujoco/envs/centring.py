@@ -1,7 +1,7 @@
 """The route as the machine is told it: kept to the middle of the room at the machine's height.
 
 The route graph's centre lines are the medial axis of the drift's floor (``tunnel.topology``).
-A real drift's walls are not vertical: they lean in, and knobs, bolts plates and pipes stand
+A real drift's walls are not vertical: they lean in, and knobs, bolt plates and pipes stand
 out of them above the floor, so the floor's middle can lie a metre from the middle of the room
 the machine's body passes through. :func:`centre_route` moves a scenario's route sideways to
 the middle of the room left at every height of ``RouteCentreCfg.heights`` (rays to either side
