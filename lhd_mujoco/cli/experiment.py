@@ -74,9 +74,9 @@ def _seeds_main(
 network_main = _seeds_main(
     "network", network, 2000, 4, 5, "Run the network seeds; ``out_dir/network_dispatch.md``."
 )
-#: one policy for any route: 2 seeds of 3,000 episodes
+#: one policy for any route: 3 seeds of 3,000 episodes
 routes_main = _seeds_main(
-    "routes", any_route, 3000, 4, 2, "Run the any-route seeds; ``out_dir/any_route.md``."
+    "routes", any_route, 3000, 4, 3, "Run the any-route seeds; ``out_dir/any_route.md``."
 )
 #: the learner preset: pure DQN for the paper's longest budget, 2,000 episodes (TCB-DQN: 300)
 learner_main = _seeds_main(

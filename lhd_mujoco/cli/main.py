@@ -353,7 +353,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ex.add_argument("which", choices=["paper", "network", "routes", "learner"])
     ex.add_argument("--quick", action="store_true", help="one seed, a few episodes")
-    ex.add_argument("--seeds", type=int, default=None, help="default 5 (routes: 2)")
+    ex.add_argument("--seeds", type=int, default=None, help="default 5 (routes: 3)")
     ex.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
     ex.add_argument(
         "--ray",
