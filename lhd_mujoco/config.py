@@ -438,8 +438,9 @@ class RouteCentreCfg:
     centre line is the middle of the drift's floor; where the walls lean in or a knob stands
     out of them at the machine's height, the line is moved to the middle of the room left
     at every height of ``heights``. Measured on the mine map (docs/beyond_the_paper.md,
-    "The route in the middle of the drift"): a knob 1.8 m up the wall between junctions 8 and
-    9 stands 0.6 m out, 1.0 m from the floor's centre line."""
+    "Where the narrow spot between junctions 8 and 9 is"): a knob 1.8 m up the wall there
+    stands 0.6 m out; the floor's centre line passes it with 1.18 m of room, the centred
+    route with 1.51 m."""
 
     enabled: bool = False
     heights: tuple[float, ...] = (0.3, 0.7, 1.1, 1.5, 1.9, 2.3)

@@ -130,6 +130,8 @@ def test_the_environment_steers_by_the_centred_route_and_scales_its_step_limit(t
     assert env.step_limit == math.ceil(41 * 1.5)
     with pytest.raises(ValueError, match="step_limit_scale"):
         LhdTunnelEnv(step_limit_scale=0.0)
+    with pytest.raises(ValueError, match="route_horizon"):
+        LhdTunnelEnv(route_horizon=-1.0)
 
 
 MINE_ROUTE = "configs/routes/jinchuan_mine_map/jinchuan_mine_map_7_10.toml"

@@ -98,6 +98,8 @@ def make_config(config: EnvCfg | dict[str, Any] | None = None, **overrides: Any)
     check_follower(config.follower, where="env.follower")
     if not config.step_limit_scale > 0:
         raise ValueError(f"env.step_limit_scale: {config.step_limit_scale} must be > 0")
+    if not config.route_horizon > 0:
+        raise ValueError(f"env.route_horizon: {config.route_horizon} must be > 0 [m]")
     centre = config.route_centre
     if centre.enabled and not (centre.heights and min(centre.heights) >= 0 and centre.room > 0):
         raise ValueError(
