@@ -12,10 +12,11 @@ import pytest
 import trimesh
 
 from lhd_mujoco.config import RouteCentreCfg, ScenarioCfg
-from lhd_mujoco.envs.centring import centre_route, room_to_sides, surface_scene
+from lhd_mujoco.envs.centring import centre_route, surface_scene
 from lhd_mujoco.envs.scenario import Scenario, resolve_scenario, scan_path, scenario_config
 from lhd_mujoco.envs.tunnel_env import LhdTunnelEnv, make_config
 from lhd_mujoco.tunnel.mjcf import VISUAL_FILE
+from lhd_mujoco.tunnel.pipeline import room_to_sides
 from lhd_mujoco.util.polyline import Polyline
 
 LENGTH, HALF, HEIGHT = 30.0, 2.0, 4.0  # the box drift: along x, walls at y = +-2 m [m]

@@ -24,12 +24,11 @@ from scipy import ndimage
 from lhd_mujoco.config import RouteCentreCfg
 from lhd_mujoco.envs.scenario import Scenario
 from lhd_mujoco.tunnel.mjcf import VISUAL_FILE
+from lhd_mujoco.tunnel.pipeline import room_to_sides
 from lhd_mujoco.util.polyline import Polyline
 
 #: Spacing of the centred route's points [m].
 SPACING = 0.25
-#: Where a ray meets nothing (a hole in the scan): this much room [m] (more than any ``room``).
-NO_WALL = 50.0
 
 _SCENES: dict[tuple[Path, int], object] = {}
 
@@ -53,26 +52,6 @@ def surface_scene(folder: Path):
     return _SCENES[key]
 
 
-def room_to_sides(
-    scene, xy: np.ndarray, floor_z: np.ndarray, lateral: np.ndarray, heights: tuple[float, ...]
-) -> tuple[np.ndarray, np.ndarray]:
-    """The least room [m] to the left and to the right of each plan point ``xy`` (N, 2) along
-    the unit ``lateral`` (N, 2, pointing left), over ``heights`` above ``floor_z`` (N,)."""
-    import open3d as o3d
-
-    n = len(xy)
-    lat = np.column_stack([lateral, np.zeros(n)])
-    left = np.full(n, NO_WALL)
-    right = np.full(n, NO_WALL)
-    for h in heights:
-        o = np.column_stack([xy, floor_z + h])
-        rays = np.vstack([np.hstack([o, lat]), np.hstack([o, -lat])]).astype(np.float32)
-        hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
-        hit = np.where(np.isfinite(hit), hit, NO_WALL)
-        left, right = np.minimum(left, hit[:n]), np.minimum(right, hit[n:])
-    return left, right
-
-
 def centre_route(scenario: Scenario, cfg: RouteCentreCfg) -> Scenario:
     """``scenario`` with its route moved to the middle of the room (see the module docstring);
     the scenario itself when its tunnel is not an imported folder (the procedural box
@@ -92,6 +71,7 @@ def centre_route(scenario: Scenario, cfg: RouteCentreCfg) -> Scenario:
     left, right = room_to_sides(
         surface_scene(Path(tunnel).parent), xy, floor_z, lateral, cfg.heights
     )
+    left, right = left.astype(np.float64), right.astype(np.float64)
     move = 0.5 * (np.minimum(left, cfg.room) - np.minimum(right, cfg.room))
     if cfg.smooth > 0:
         move = ndimage.gaussian_filter1d(move, cfg.smooth / SPACING, mode="nearest")

@@ -439,16 +439,35 @@ class _WidthGauge:
         self.height = height
 
     def __call__(self, poly: np.ndarray, tangent: np.ndarray) -> np.ndarray:
-        import open3d as o3d
-
         t = tangent / np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
-        lat = np.column_stack([-t[:, 1], t[:, 0], np.zeros(len(t))])
-        o = poly + np.array([0.0, 0.0, self.height])
+        lateral = np.column_stack([-t[:, 1], t[:, 0]])
+        left, right = room_to_sides(self.scene, poly[:, :2], poly[:, 2], lateral, (self.height,))
+        return (left + right).astype(np.float64)
+
+
+#: Where a sideways ray meets nothing (a hole in the scan): this much room [m].
+NO_WALL = 50.0
+
+
+def room_to_sides(
+    scene, xy: np.ndarray, floor_z: np.ndarray, lateral: np.ndarray, heights: tuple[float, ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The least room [m] to the left and to the right of each plan point ``xy`` (N, 2) along
+    the unit ``lateral`` (N, 2, pointing left), over ``heights`` above ``floor_z`` (N,):
+    rays against the open3d ray-casting ``scene``, ``NO_WALL`` where one meets nothing."""
+    import open3d as o3d
+
+    n = len(xy)
+    lat = np.column_stack([lateral, np.zeros(n)])
+    left = np.full(n, np.inf, dtype=np.float32)  # the rays' precision
+    right = np.full(n, np.inf, dtype=np.float32)
+    for h in heights:
+        o = np.column_stack([xy, floor_z + h])
         rays = np.vstack([np.hstack([o, lat]), np.hstack([o, -lat])]).astype(np.float32)
-        hit = self.scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
-        hit = np.where(np.isfinite(hit), hit, 50.0)
-        n = len(poly)
-        return (hit[:n] + hit[n:]).astype(np.float64)
+        hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+        hit = np.where(np.isfinite(hit), hit, NO_WALL)
+        left, right = np.minimum(left, hit[:n]), np.minimum(right, hit[n:])
+    return left, right
 
 
 def _is_capped(floor: _floor.FloorModel, xy: np.ndarray, direction: np.ndarray) -> bool:
